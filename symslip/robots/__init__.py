@@ -1,0 +1,14 @@
+"""Robot cards and URDF loading (knows nothing of learning)."""
+from symslip.robots.robot import (
+    Limits,
+    Robot,
+    RobotError,
+    example_robot_data_dir,
+    known_robots,
+    load_robot,
+    robot_from_card,
+    robot_from_urdf,
+)
+
+__all__ = ["Limits", "Robot", "RobotError", "example_robot_data_dir", "known_robots", "load_robot",
+           "robot_from_card", "robot_from_urdf"]

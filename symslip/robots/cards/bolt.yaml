@@ -1,0 +1,18 @@
+# Bolt: 6-DoF biped (ODRI). Values from the paper's robot table.
+name: bolt
+urdf: bolt_description/robots/bolt.urdf
+feet: [FL_FOOT, FR_FOOT]
+r0: 0.35                      # hip height [m]
+n_stance_legs: 1              # legs touching the ground together in SLIP stance
+limits:
+  position: 3.141592653589793 # |q| [rad]
+  velocity: 12.566370614359172 # |qdot| [rad/s] (4 pi)
+  torque: 2.7                 # |tau| [N m]
+nominal_posture:              # joint angles [rad], URDF order
+  FL_HAA: 0.0
+  FL_HFE: 0.3
+  FL_KFE: -0.6
+  FR_HAA: 0.0
+  FR_HFE: 0.3
+  FR_KFE: -0.6
+speeds: [1.05, 2.10]          # target forward speeds [m/s]

@@ -1,0 +1,199 @@
+"""Robot descriptions: a declarative card plus the URDF it names, loaded with pinocchio.
+
+A card (YAML) holds what the URDF does not: foot frames, limits used by the RL task, hip height
+``r0``, the number of legs in a SLIP stance, a nominal posture and target speeds. The URDF comes
+from the installed ``example-robot-data`` package (never from the network) or from a path.
+"""
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+CARDS_DIR = Path(__file__).parent / "cards"
+
+
+class RobotError(ValueError):
+    """A robot card or URDF is missing or malformed."""
+
+
+def known_robots() -> list[str]:
+    """Names of the robot cards shipped with symslip."""
+    return sorted(p.stem for p in CARDS_DIR.glob("*.yaml"))
+
+
+@lru_cache(maxsize=1)
+def example_robot_data_dir() -> Path:
+    """``robots/`` folder of the installed example-robot-data package (cmeel layout)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise RobotError("example-robot-data is not installed: pip install example-robot-data") from exc
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "example-robot-data" in parts and "robots" in parts:
+            i = parts.index("robots")
+            return Path(dist.locate_file(Path(*parts[: i + 1])))
+    raise RobotError("example-robot-data is installed but ships no robots/ folder")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Symmetric joint limits |q| <= position, |q̇| <= velocity, |τ| <= torque (per joint)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    torque: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """Static robot description (pinocchio *model*; simulation state lives elsewhere)."""
+
+    name: str
+    urdf_path: Path
+    model: pin.Model
+    joint_names: tuple[str, ...]
+    feet: tuple[str, ...]
+    limits: Limits
+    r0: float
+    n_stance_legs: int
+    nominal_posture: np.ndarray
+    speeds: tuple[float, ...]
+    card_path: Path | None = None
+    mass: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", float(pin.computeTotalMass(self.model)))
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def foot_frame_ids(self) -> tuple[int, ...]:
+        return tuple(self.model.getFrameId(f) for f in self.feet)
+
+    def neutral_q(self) -> np.ndarray:
+        """Free-flyer configuration at the origin with the nominal joint posture."""
+        q = pin.neutral(self.model)
+        q[7:] = self.nominal_posture
+        return q
+
+
+def _resolve_urdf(urdf: str, card_path: Path | None) -> Path:
+    candidates = [Path(urdf)]
+    if card_path is not None:
+        candidates.append(card_path.parent / urdf)
+    if not Path(urdf).is_absolute():
+        candidates.append(example_robot_data_dir() / urdf)
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise RobotError(f"URDF not found: {urdf!r} (looked in: {', '.join(str(c) for c in candidates)})")
+
+
+def _per_joint(value, n: int, what: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise RobotError(f"limit {what!r} must be positive and finite, got {value!r}")
+    return arr
+
+
+def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
+    """Build a :class:`Robot` from a card dictionary (see ``cards/*.yaml``)."""
+    where = f" in {card_path}" if card_path else ""
+    for key in ("name", "urdf", "feet", "r0", "n_stance_legs"):
+        if key not in card:
+            raise RobotError(f"robot card{where} lacks the required field {key!r}")
+    urdf_path = _resolve_urdf(str(card["urdf"]), card_path)
+    try:
+        model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
+    except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
+        raise RobotError(f"pinocchio cannot parse URDF {urdf_path}: {exc}") from exc
+    if model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise RobotError(f"{urdf_path}: expected a floating-base robot")
+    joint_names = tuple(model.names[j] for j in range(2, model.njoints))
+    for j in range(2, model.njoints):
+        if model.joints[j].nq != 1:
+            raise RobotError(f"{urdf_path}: joint {model.names[j]!r} is not 1-DoF; only revolute/prismatic joints are supported")
+    feet = tuple(card["feet"])
+    for f in feet:
+        if not model.existFrame(f):
+            raise RobotError(f"foot frame {f!r}{where} is not in {urdf_path}")
+    n = len(joint_names)
+    lim = card.get("limits", {})
+    limits = Limits(
+        position=_per_joint(lim.get("position", np.pi), n, "position"),
+        velocity=_per_joint(lim.get("velocity", 4 * np.pi), n, "velocity"),
+        torque=_per_joint(lim.get("torque", 2.7), n, "torque"),
+    )
+    posture = card.get("nominal_posture", {}) or {}
+    unknown = set(posture) - set(joint_names)
+    if unknown:
+        raise RobotError(f"nominal_posture{where} names joints not in the URDF: {sorted(unknown)}")
+    nominal = np.array([float(posture.get(j, 0.0)) for j in joint_names])
+    r0 = float(card["r0"])
+    if not r0 > 0:
+        raise RobotError(f"r0{where} must be positive, got {card['r0']!r}")
+    n_stance = int(card["n_stance_legs"])
+    if not 1 <= n_stance <= max(1, len(feet)):
+        raise RobotError(f"n_stance_legs{where} must be in 1..{max(1, len(feet))}, got {n_stance}")
+    return Robot(
+        name=str(card["name"]),
+        urdf_path=urdf_path,
+        model=model,
+        joint_names=joint_names,
+        feet=feet,
+        limits=limits,
+        r0=r0,
+        n_stance_legs=n_stance,
+        nominal_posture=nominal,
+        speeds=tuple(float(s) for s in card.get("speeds", ())),
+        card_path=card_path,
+    )
+
+
+@lru_cache(maxsize=32)
+def _load_cached(card_path: Path) -> Robot:
+    with open(card_path) as fh:
+        card = yaml.safe_load(fh)
+    if not isinstance(card, dict):
+        raise RobotError(f"robot card {card_path} is not a mapping")
+    return robot_from_card(card, card_path)
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load a robot by card name (``"bolt"``, ``"solo"``, ...) or by a card file path."""
+    s = str(name_or_path)
+    if s.endswith((".yaml", ".yml")) or Path(s).suffix:
+        path = Path(s)
+        if not path.is_file():
+            raise RobotError(f"robot card not found: {path}")
+        return _load_cached(path.resolve())
+    path = CARDS_DIR / f"{s.lower()}.yaml"
+    if not path.is_file():
+        raise RobotError(f"unknown robot {s!r}; known robots: {', '.join(known_robots())}")
+    return _load_cached(path)
+
+
+def robot_from_urdf(urdf: str | Path, feet: tuple[str, ...] | None = None, r0: float = 0.3) -> Robot:
+    """A minimal robot for any floating-base URDF (symmetry analysis needs no card).
+
+    Foot frames default to those whose name contains "foot"; none is fine for symmetry analysis
+    (the SLIP and environment layers need them).
+    """
+    path = Path(urdf)
+    if not path.is_file():
+        raise RobotError(f"URDF not found: {path}")
+    if feet is None:
+        model = pin.buildModelFromUrdf(str(path.resolve()), pin.JointModelFreeFlyer())
+        feet = tuple(f.name for f in model.frames if "foot" in f.name.lower())
+    card = {"name": path.stem, "urdf": str(path.resolve()), "feet": list(feet), "r0": r0,
+            "n_stance_legs": max(1, len(feet) // 2)}
+    return robot_from_card(card)
