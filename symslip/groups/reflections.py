@@ -113,7 +113,7 @@ def mirror_state(model: pin.Model, R: np.ndarray, perm: np.ndarray, sign: np.nda
     return qm, vm
 
 
-def _frame_partners(model: pin.Model, perm: np.ndarray, R: np.ndarray, tol: float) -> np.ndarray:
+def frame_partners(model: pin.Model, perm: np.ndarray, R: np.ndarray, tol: float) -> np.ndarray:
     """Partner of every frame: same-type frame on the partner joint with the mirrored zero placement."""
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
@@ -146,7 +146,7 @@ def verify(model: pin.Model, R: np.ndarray, perm: np.ndarray, sign: np.ndarray,
     """
     rng = np.random.default_rng(seed)
     det = np.linalg.det(R)
-    frames = _frame_partners(model, perm, R, tol=1e-6)
+    frames = frame_partners(model, perm, R, tol=1e-6)
     bodies = np.array([0, 1] + [perm[j - 2] + 2 for j in range(2, model.njoints)])
     d, dm = model.createData(), model.createData()
     res = dict(frames=0.0, body_com=0.0, body_inertia=0.0, com=0.0, momentum=0.0)

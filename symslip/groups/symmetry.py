@@ -117,7 +117,7 @@ def group_name(group: ReflectionGroup) -> str:
     return {1: "trivial", 2: "C2", 4: "K4"}[group.order]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RobotSymmetry:
     """A robot's verified reflections, their group and the part representations."""
 

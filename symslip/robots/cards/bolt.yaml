@@ -8,11 +8,11 @@ limits:
   position: 3.141592653589793 # |q| [rad]
   velocity: 12.566370614359172 # |qdot| [rad/s] (4 pi)
   torque: 2.7                 # |tau| [N m]
-nominal_posture:              # joint angles [rad], URDF order
+nominal_posture:              # joint angles [rad], URDF order; feet clear the ground at the SLIP apex
   FL_HAA: 0.0
-  FL_HFE: 0.3
-  FL_KFE: -0.6
+  FL_HFE: 0.5
+  FL_KFE: -1.0
   FR_HAA: 0.0
-  FR_HFE: 0.3
-  FR_KFE: -0.6
+  FR_HFE: 0.5
+  FR_KFE: -1.0
 speeds: [1.05, 2.10]          # target forward speeds [m/s]

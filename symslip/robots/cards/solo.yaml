@@ -9,12 +9,12 @@ limits:
   velocity: 12.566370614359172
   torque: 2.7
 nominal_posture:
-  FL_HFE: 0.6
-  FL_KFE: -1.2
-  FR_HFE: 0.6
-  FR_KFE: -1.2
-  HL_HFE: -0.6
-  HL_KFE: 1.2
-  HR_HFE: -0.6
-  HR_KFE: 1.2
+  FL_HFE: 0.7
+  FL_KFE: -1.4
+  FR_HFE: 0.7
+  FR_KFE: -1.4
+  HL_HFE: -0.7
+  HL_KFE: 1.4
+  HR_HFE: -0.7
+  HR_KFE: 1.4
 speeds: [0.60, 0.96]

@@ -1,0 +1,168 @@
+"""SLIP-bounded locomotion environment (gymnasium + PyBullet) that carries its symmetry.
+
+Observation (typed by :meth:`RobotSymmetry.locomotion_layout`):
+``[h_G (base frame), z_G, R_B (6D), q, cos φ, sin φ, ẋ_des − ẋ_G, foot contacts]``, with
+h_G = A_G(q) q̇ from pinocchio's centroidal momentum matrix. Action a ∈ [−1, 1]^n scales the
+torque limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival inside the space-time bound and
+r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped at 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import pinocchio as pin
+
+from symslip.envs.simulation import SimConfig, Simulation
+from symslip.groups import analyse_robot, mirror_state
+from symslip.robots import Robot, load_robot
+from symslip.slip import SlipParams, make_bound, reference
+
+
+@dataclass(frozen=True)
+class LocomotionConfig:
+    """Task settings; defaults are the paper's."""
+
+    speed: float = 1.05
+    bound: str = "slip"
+    epsilon: float | None = None  # None: 0.75 for "slip", 2.0 for "const"
+    control_hz: float = 200.0
+    substeps: int = 5
+    max_episode_steps: int = 1000
+    reset_noise: float = 0.02  # uniform joint-position noise [rad] and velocity noise [rad/s] / 10
+    k_rel: float = 10.7
+
+
+class LocomotionEnv(gym.Env):
+    """A robot card running at a signed target speed inside a SLIP (or constant) space-time bound."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, robot: str | Robot = "bolt", speed: float = 1.05, bound: str = "slip",
+                 epsilon: float | None = None, control_hz: float = 200.0, substeps: int = 5,
+                 max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
+                 render_mode: str | None = None, sim: SimConfig | None = None):
+        self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
+        if not self.robot.feet:
+            raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if max_episode_steps < 1 or substeps < 1 or control_hz <= 0:
+            raise ValueError("max_episode_steps and substeps must be >= 1 and control_hz > 0")
+        self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
+                                       int(max_episode_steps), float(reset_noise), float(k_rel))
+        self.render_mode = render_mode
+        self.dt = 1.0 / control_hz
+        params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
+                            k_rel=k_rel)
+        # One reference per (robot, speed, dt): cached by symslip.slip, so resets never recompute it.
+        self.reference = reference(params, self.config.speed, self.dt, horizon_s=(max_episode_steps + 1) * self.dt)
+        self.bound = make_bound(bound, self.reference, epsilon)
+        rs = analyse_robot(self.robot)
+        self.symmetry = rs.symmetry()
+        self._group = rs.group
+        self.layout = self.symmetry.obs_layout
+        self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
+        self.model = self.sim.model
+        self._mass = float(pin.computeTotalMass(self.model))
+        if abs(self.sim.config.physics_dt * substeps - self.dt) > 1e-12:
+            raise ValueError("sim.physics_dt * substeps must equal 1 / control_hz")
+        n = self.robot.n_joints
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
+        lim = self.robot.limits
+        self._tau_max = lim.torque
+        self._power_norm = float(np.linalg.norm(lim.torque * lim.velocity))
+        self._tau_norm = float(np.linalg.norm(lim.torque))
+        self._data = self.model.createData()
+        self._step = 0
+        self._start_step = int(np.argmax(self.reference.state[: self._cycle_steps(), 2]))  # apex of cycle 0
+
+    def _cycle_steps(self) -> int:
+        return max(1, int(round(self.reference.gait.period / self.dt)))
+
+    # ------------------------------------------------------------------ state and observation
+    def _centroidal(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CoM state s_G = [x, y, z, ẋ, ẏ, ż] (world), base-frame momentum h_G and R_B."""
+        model, data = self.model, self._data
+        pin.computeCentroidalMomentum(model, data, q, v)  # also computes data.com[0], data.hg
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        h = data.hg
+        s_G = np.concatenate([data.com[0], h.linear / self._mass])
+        return s_G, np.concatenate([R.T @ h.linear, R.T @ h.angular]), R
+
+    def _observe(self, q: np.ndarray, v: np.ndarray, contacts: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        s_G, h_B, R = self._centroidal(q, v)
+        phi = self.reference.phase[step]
+        obs = np.concatenate([h_B, s_G[2:3], R[:, :2].T.ravel(), q[7:], [np.cos(phi), np.sin(phi)],
+                              [self.config.speed - s_G[3]], contacts])
+        return obs.astype(np.float32), s_G
+
+    # ------------------------------------------------------------------ gymnasium API
+    def initial_state(self, rng: np.random.Generator, s_S: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Nominal posture (+ seeded joint noise) with the CoM at ``s_S`` (default: the reference's apex)."""
+        robot, model = self.robot, self.model
+        s_S = self.reference.state[self._start_step] if s_S is None else s_S
+        q = robot.neutral_q()
+        noise = self.config.reset_noise
+        q[7:] += rng.uniform(-noise, noise, robot.n_joints)
+        v = np.zeros(model.nv)
+        v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0
+        pin.centerOfMass(model, self._data, q)
+        q[:3] += s_S[:3] - self._data.com[0]
+        # Base velocity such that the CoM velocity equals the reference's (joint motion included).
+        pin.computeCentroidalMomentum(model, self._data, q, v)
+        v[:3] += s_S[3:] - self._data.hg.linear / self._mass
+        return q, v
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start at the reference apex. ``options={"mirror": g}`` starts in the exact mirror image of
+        the start that ``reset(seed=seed)`` gives in the env whose speed is this one's mirrored
+        (for the transversal reflection: the env at −speed)."""
+        super().reset(seed=seed)
+        g = (options or {}).get("mirror")
+        if g is None:
+            q, v = self.initial_state(self.np_random)
+        else:
+            k = self._group.index(g)
+            R = self._group.base_matrix(k)
+            R6 = np.kron(np.eye(2), R)
+            q, v = self.initial_state(self.np_random, R6 @ self.reference.state[self._start_step])
+            q, v = mirror_state(self.model, R, *self._group.joint_map(k, self.robot.n_joints), q, v)
+        self.sim.set_state(q, v)
+        self._step = self._start_step
+        obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)
+        return obs, {"com_state": s_G, "reference_state": self.reference.state[self._step].copy()}
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}")
+        tau = np.clip(a, -1.0, 1.0) * self._tau_max
+        self.sim.step(tau, self.config.substeps)
+        self._step += 1
+        q, v = self.sim.get_state()
+        obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)
+        check = self.bound.check(s_G, self._step)
+        qd = v[6:]
+        r_P = max(0.0, 1.0 - np.linalg.norm(tau * qd) / self._power_norm) * max(0.0, 1.0 - np.linalg.norm(tau) / self._tau_norm)
+        reward = float(r_P) if check.inside else 0.0
+        terminated = not check.inside
+        truncated = (self._step - self._start_step) >= self.config.max_episode_steps
+        info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
+                "violated": check.violated, "torque": tau, "joint_velocity": qd,
+                "power": float(np.sum(np.abs(tau * qd)))}
+        return obs, reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        q, _ = self.sim.get_state()
+        target = np.array([q[0], q[1], max(q[2] - 0.1, 0.1)])
+        return self.sim.render(target)
+
+    def close(self):
+        self.sim.close()

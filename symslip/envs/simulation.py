@@ -1,0 +1,267 @@
+"""PyBullet simulation of a robot card: one DIRECT client per instance, torque-controlled joints.
+
+The simulated URDF is made exactly symmetric: every link's inertial (mass, CoM, inertia) is
+replaced by its average over the robot's verified reflection group (the Reynolds projection),
+which changes the CAD data only at their noise level (~1e-5) but makes mirrored rollouts agree
+to the solver's round-off instead of drifting by 1e-4 per step. Collision geometry is replaced by primitives that are mirror-symmetric by construction — a sphere
+at every foot frame and a box for the base, centred on the base frame in the directions the
+robot's reflections act on — so that the simulated MDP inherits the verified symmetry of the
+kinematics and mass distribution. Legs and body otherwise pass through the ground; episodes end
+on the space-time bound long before that matters.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from symslip.groups import RobotSymmetry, frame_partners
+from symslip.robots import Robot
+
+
+@contextmanager
+def _quiet_fd1():
+    """Silence C-level stdout (PyBullet prints ``argv[0]=`` on connect, which would spoil --json output)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
+
+
+def _client() -> BulletClient:
+    with _quiet_fd1():
+        return BulletClient(connection_mode=pybullet.DIRECT)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics settings. The default contact solver is PyBullet's direct MLCP (Dantzig) solver: the
+    iterative PGS solver's result depends on the order in which contacts are visited, so mirrored
+    rollouts drift apart by ~1e-3 per contact; the direct solver mirrors to round-off."""
+
+    physics_dt: float = 1.0 / 1000.0
+    solver: str = "dantzig"  # "dantzig" (direct MLCP) or "pgs" (iterative)
+    solver_iterations: int = 50
+    foot_radius: float = 0.017
+    friction: float = 1.0
+    gravity: float = 9.81
+
+
+def _resolve_package_uri(uri: str, urdf_dir: Path) -> str:
+    """``package://pkg/rest`` → an absolute path found by walking up from the URDF's folder."""
+    if not uri.startswith("package://"):
+        return uri if Path(uri).is_absolute() else str((urdf_dir / uri).resolve())
+    rest = uri[len("package://"):]
+    for parent in (urdf_dir, *urdf_dir.parents):
+        if (parent / rest).exists():
+            return str(parent / rest)
+    return uri
+
+
+@lru_cache(maxsize=16)
+def base_half_extents(urdf_path: Path) -> tuple[float, float, float]:
+    """Half extents of a box centred on the base frame that covers the base link's collision mesh."""
+    c = _client()
+    try:
+        body = c.loadURDF(str(urdf_path), [0, 0, 0], useFixedBase=True)
+        lo, hi = (np.asarray(a) for a in c.getAABB(body, -1))
+    finally:
+        c.disconnect()
+    return tuple(float(h) for h in np.maximum(np.abs(lo), np.abs(hi)))
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    return np.asarray(pybullet.getMatrixFromQuaternion(pybullet.getQuaternionFromEuler(rpy.tolist()))).reshape(3, 3)
+
+
+def _read_inertial(link: ET.Element) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """(mass, CoM, inertia about the CoM) of a URDF link, in the link frame."""
+    el = link.find("inertial")
+    if el is None:
+        return None
+    origin = el.find("origin")
+    xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
+    rpy = np.array([float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()])
+    a = {k: float(el.find("inertia").get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    inertia = np.array([[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]], [a["ixz"], a["iyz"], a["izz"]]])
+    Rot = _rpy_matrix(rpy)
+    return float(el.find("mass").get("value")), xyz, Rot @ inertia @ Rot.T
+
+
+def _write_inertial(link: ET.Element, mass: float, com: np.ndarray, inertia: np.ndarray) -> None:
+    el = link.find("inertial")
+    for child in list(el):
+        el.remove(child)
+    ET.SubElement(el, "origin", xyz=" ".join(f"{v:.12g}" for v in com), rpy="0 0 0")
+    ET.SubElement(el, "mass", value=f"{mass:.12g}")
+    names = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2), "izz": (2, 2)}
+    ET.SubElement(el, "inertia", {k: f"{inertia[i, j]:.12g}" for k, (i, j) in names.items()})
+
+
+def _symmetrize_inertials(root: ET.Element, rs: RobotSymmetry) -> None:
+    """Replace each link's inertial by its group average (mirror images mapped into the link frame)."""
+    model = rs.robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    links = {link.get("name"): link for link in root.iter("link")}
+    body = {f.name: k for k, f in enumerate(model.frames) if f.type == pin.FrameType.BODY and f.name in links}
+    inertials = {name: _read_inertial(links[name]) for name in body}
+    maps = []  # per element: (frame partner map, R)
+    for g in rs.group.elements:
+        R = rs.group.base_matrix(g)
+        maps.append((frame_partners(model, rs.group.joint_map(g, rs.robot.n_joints)[0], R, tol=1e-6), R))
+    name_of = {k: n for n, k in body.items()}
+    for name, f in body.items():
+        if inertials[name] is None:
+            continue
+        acc_m, acc_c, acc_I = 0.0, np.zeros(3), np.zeros((3, 3))
+        for partners, R in maps:
+            p = name_of[int(partners[f])]
+            m, c, inertia = inertials[p]
+            # v_p = M v_L with M = rot_pᵀ R rot_L maps the link frame onto its mirror image.
+            M = data.oMf[int(partners[f])].rotation.T @ R @ data.oMf[f].rotation
+            acc_m, acc_c, acc_I = acc_m + m, acc_c + M.T @ c, acc_I + M.T @ inertia @ M
+        n = len(maps)
+        _write_inertial(links[name], acc_m / n, acc_c / n, acc_I / n)
+
+
+@lru_cache(maxsize=16)
+def simulation_urdf(rs: RobotSymmetry, foot_radius: float) -> Path:
+    """Write (once per process) the simulation copy of the URDF: group-averaged inertials,
+    primitive collisions (foot spheres, base box) and absolute mesh paths."""
+    robot = rs.robot
+    urdf_path = robot.urdf_path
+    tree = ET.parse(urdf_path)
+    root = tree.getroot()
+    _symmetrize_inertials(root, rs)
+    base_half = base_half_extents(urdf_path)
+    for mesh in root.iter("mesh"):
+        mesh.set("filename", _resolve_package_uri(mesh.get("filename", ""), urdf_path.parent))
+    child_links = {j.find("child").get("link") for j in root.iter("joint")}
+    base = [link for link in root.iter("link") if link.get("name") not in child_links]
+    for link in root.iter("link"):
+        for col in link.findall("collision"):
+            link.remove(col)
+        shape = None
+        if link.get("name") in robot.feet:
+            shape = ET.Element("sphere", radius=f"{foot_radius}")
+        elif link is base[0]:
+            shape = ET.Element("box", size=" ".join(f"{2 * h}" for h in base_half))
+        if shape is not None:
+            col = ET.SubElement(link, "collision")
+            ET.SubElement(col, "origin", xyz="0 0 0", rpy="0 0 0")
+            ET.SubElement(ET.SubElement(col, "geometry"), shape.tag, shape.attrib)
+    out = Path(tempfile.mkdtemp(prefix="symslip_")) / urdf_path.name
+    tree.write(out)
+    return out
+
+
+class Simulation:
+    """A robot in its own PyBullet client; state in pinocchio conventions (base-link frame)."""
+
+    def __init__(self, rs: RobotSymmetry, config: SimConfig = SimConfig()):
+        robot = rs.robot
+        self.robot, self.config = robot, config
+        self.urdf = simulation_urdf(rs, config.foot_radius)
+        # The pinocchio model of what is simulated (same joints, group-averaged inertials).
+        self.model = pin.buildModelFromUrdf(str(self.urdf), pin.JointModelFreeFlyer())
+        self.client = _client()
+        c = self.client
+        c.resetSimulation()
+        c.setGravity(0, 0, -config.gravity)
+        c.setTimeStep(config.physics_dt)
+        solvers = {"dantzig": pybullet.CONSTRAINT_SOLVER_LCP_DANTZIG, "pgs": pybullet.CONSTRAINT_SOLVER_LCP_PGS}
+        if config.solver not in solvers:
+            raise ValueError(f"unknown solver {config.solver!r}; valid: {', '.join(solvers)}")
+        with _quiet_fd1():  # the solver switch prints to stdout
+            c.setPhysicsEngineParameter(numSolverIterations=config.solver_iterations, deterministicOverlappingPairs=1,
+                                        enableConeFriction=0, constraintSolverType=solvers[config.solver])
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.plane = c.createMultiBody(0, plane)
+        c.changeDynamics(self.plane, -1, lateralFriction=config.friction, restitution=0.0)
+        self.body = c.loadURDF(str(self.urdf), [0, 0, 1], flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        names = {c.getJointInfo(self.body, j)[1].decode(): j for j in range(c.getNumJoints(self.body))}
+        links = {c.getJointInfo(self.body, j)[12].decode(): j for j in range(c.getNumJoints(self.body))}
+        missing = [j for j in robot.joint_names if j not in names]
+        if missing:
+            raise ValueError(f"PyBullet model of {robot.name} lacks joints {missing}")
+        self.joints = [names[j] for j in robot.joint_names]
+        self.feet = [links[f] for f in robot.feet]
+        for j in range(-1, c.getNumJoints(self.body)):
+            c.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, lateralFriction=config.friction,
+                             restitution=0.0, jointDamping=0.0)
+        for j in self.joints:
+            c.changeDynamics(self.body, j, jointLowerLimit=-1e3, jointUpperLimit=1e3)
+        # Torque control: disable the default velocity motors.
+        c.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * len(self.joints))
+        info = c.getDynamicsInfo(self.body, -1)
+        self._inertial = (tuple(info[3]), tuple(info[4]))  # base inertial frame in the base-link frame
+        self._inertial_inv = c.invertTransform(*self._inertial)
+
+    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Set the full state from pinocchio (q, v): free-flyer with local base twist."""
+        c = self.client
+        R = np.asarray(c.getMatrixFromQuaternion(q[3:7])).reshape(3, 3)
+        pos, orn = c.multiplyTransforms(q[:3].tolist(), q[3:7].tolist(), *self._inertial)
+        lin_origin, omega = R @ v[:3], R @ v[3:6]
+        lin = lin_origin + np.cross(omega, np.asarray(pos) - q[:3])
+        c.resetBasePositionAndOrientation(self.body, pos, orn)
+        c.resetBaseVelocity(self.body, lin.tolist(), omega.tolist())
+        for k, j in enumerate(self.joints):
+            c.resetJointState(self.body, j, float(q[7 + k]), float(v[6 + k]))
+
+    def get_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v) of the current PyBullet state."""
+        c = self.client
+        com_pos, com_orn = c.getBasePositionAndOrientation(self.body)
+        lin, omega = c.getBaseVelocity(self.body)
+        origin, orn = c.multiplyTransforms(com_pos, com_orn, *self._inertial_inv)
+        R = np.asarray(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        origin = np.asarray(origin)
+        lin_origin = np.asarray(lin) - np.cross(omega, np.asarray(com_pos) - origin)
+        js = c.getJointStates(self.body, self.joints)
+        q = np.concatenate([origin, orn, [s[0] for s in js]])
+        v = np.concatenate([R.T @ lin_origin, R.T @ np.asarray(omega), [s[1] for s in js]])
+        return q, v
+
+    def step(self, torque: np.ndarray, substeps: int) -> None:
+        c = self.client
+        for _ in range(substeps):
+            c.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL, forces=torque.tolist())
+            c.stepSimulation()
+
+    def contacts(self) -> np.ndarray:
+        """1.0 for each foot touching the ground."""
+        pts = self.client.getContactPoints(self.body, self.plane)
+        touching = {p[3] for p in pts}
+        return np.array([1.0 if f in touching else 0.0 for f in self.feet])
+
+    def render(self, target: np.ndarray, width: int = 480, height: int = 360) -> np.ndarray:
+        """RGB frame from a camera beside the robot, looking at ``target`` (CPU TinyRenderer)."""
+        c = self.client
+        view = c.computeViewMatrixFromYawPitchRoll(target.tolist(), 1.2, 30.0, -15.0, 0.0, 2)
+        proj = c.computeProjectionMatrixFOV(50.0, width / height, 0.05, 20.0)
+        _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except pybullet.error:
+            pass

@@ -1,0 +1,168 @@
+"""Tests of the SLIP-bounded locomotion environment: API, reward, bound, determinism, MDP symmetry."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import symslip.envs  # noqa: F401  (registers the envs)
+from symslip.envs import make_env
+from symslip.slip import NoGaitError
+
+SPEEDS = {"bolt": 1.05, "solo": 0.60}
+
+
+def rollout(env, actions, **reset_kw):
+    obs, info = env.reset(**reset_kw)
+    out = {"obs": [obs], "rew": [], "term": [], "com": [info["com_state"]]}
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out["obs"].append(obs)
+        out["rew"].append(r)
+        out["term"].append(term)
+        out["com"].append(info["com_state"])
+        if term or trunc:
+            break
+    return {k: np.array(v) for k, v in out.items()}
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+@pytest.mark.parametrize("bound", ["slip", "const"])
+def test_gymnasium_env_checker(robot, bound):
+    env = make_env(robot, speed=SPEEDS[robot], bound=bound)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_registered_ids():
+    env = gym.make("symslip/Solo-v0", speed=0.96, bound="const")
+    assert env.unwrapped.robot.name == "solo" and env.unwrapped.config.speed == 0.96
+    env.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_observation_layout_matches_space_and_state(robot):
+    env = make_env(robot, speed=SPEEDS[robot])
+    lay = env.unwrapped.symmetry.obs_layout
+    assert env.observation_space.shape == (lay.size,)
+    obs, info = env.reset(seed=0)
+    parts = lay.split(obs)
+    q, v = env.unwrapped.sim.get_state()
+    assert np.allclose(parts["q"], q[7:], atol=1e-6)
+    assert np.isclose(parts["z_G"][0], info["com_state"][2], atol=1e-6)
+    assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)  # starts on the reference
+    assert np.allclose(parts["h_G"][:3] / env.unwrapped.robot.mass, info["com_state"][3:], atol=1e-5)  # R_B = I
+    assert np.allclose(parts["phase"] ** 2 @ np.ones(2), 1.0, atol=1e-6)
+    assert set(np.unique(parts["contacts"])) <= {0.0, 1.0}
+    env.close()
+
+
+def test_reward_range_and_zero_on_termination():
+    env = make_env("bolt", speed=1.05)
+    rng = np.random.default_rng(0)
+    env.reset(seed=1)
+    rewards, terminated = [], False
+    for _ in range(400):
+        _, r, terminated, truncated, info = env.step(rng.uniform(-1, 1, 6))
+        rewards.append(r)
+        if terminated or truncated:
+            break
+    assert terminated, "random torques should leave the SLIP bound"
+    assert all(0.0 <= r <= 1.0 for r in rewards) and max(rewards) > 0
+    assert rewards[-1] == 0.0 and info["violated"]
+    env.close()
+
+
+@pytest.mark.parametrize("kick, dim", [((0.0, 3.0, 0.0), "ydot"), ((0.0, 0.0, 3.0), "zdot"), ((3.0, 0.0, 0.0), "xdot")])
+def test_push_out_of_bound_names_dimension(kick, dim):
+    env = make_env("bolt", speed=1.05)
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    lin, ang = sim.client.getBaseVelocity(sim.body)
+    sim.client.resetBaseVelocity(sim.body, list(np.add(lin, kick)), ang)
+    _, r, terminated, _, info = env.step(np.zeros(6))
+    assert terminated and r == 0.0 and dim in info["violated"]
+    env.close()
+
+
+def test_const_bound_ignores_height():
+    env = make_env("bolt", speed=1.05, bound="const")
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    lin, ang = sim.client.getBaseVelocity(sim.body)
+    sim.client.resetBaseVelocity(sim.body, [lin[0], lin[1], lin[2] + 3.0], ang)
+    _, r, terminated, _, _ = env.step(np.zeros(6))
+    assert not terminated and r > 0
+    env.close()
+
+
+def test_same_seed_same_rollout_and_independent_envs():
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (60, 6))
+    a, b = make_env("bolt"), make_env("bolt")
+    ra = rollout(a, actions, seed=5)
+    # Interleave a second env in the same process: it must not disturb the first.
+    b.reset(seed=9)
+    a.reset(seed=5)
+    for t, act in enumerate(actions[: len(ra["rew"])]):
+        b.step(-act)
+        obs, r, *_ = a.step(act)
+        assert np.array_equal(obs, ra["obs"][t + 1]) and r == ra["rew"][t]
+    rb = rollout(b, actions, seed=5)
+    assert np.array_equal(rb["obs"], ra["obs"])
+    assert not np.array_equal(rollout(a, actions, seed=6)["obs"][0], ra["obs"][0])
+    a.close(), b.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_mdp_is_symmetric(robot):
+    """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
+
+    Tolerance: with group-averaged inertials and the direct (Dantzig) contact solver the simulator
+    mirrors to round-off, so float32 observations agree to 1e-5 and rewards to 1e-9 over 45
+    steps. (Much later, a discrete solver event may split a front/back-mirrored pair, which runs
+    in the opposite world direction; the MDP property is checked over the first 45 steps.)
+    """
+    speed, steps = SPEEDS[robot], 45
+    # A wide bound (ε = 10) keeps random-action episodes alive long enough to compare the steps.
+    base = make_env(robot, speed=speed, epsilon=10.0)
+    sym = base.unwrapped.symmetry
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (steps, base.action_space.shape[0]))
+    ref = rollout(base, actions, seed=11)
+    assert len(ref["rew"]) == steps, "the reference rollout should not terminate"
+    for k, g in enumerate(sym.elements):
+        mirrored = make_env(robot, speed=-speed if sym.flips_forward(g) else speed, epsilon=10.0)
+        mir = rollout(mirrored, [sym.mirror_action(a, g) for a in actions], seed=11, options={"mirror": g})
+        assert len(mir["obs"]) == len(ref["obs"])
+        err = np.abs(mir["obs"] - sym.mirror_obs(ref["obs"], g)).max()
+        assert err < 1e-5, f"{sym.element_names[k]}: observation mirror error {err}"
+        assert np.allclose(mir["rew"], ref["rew"], rtol=0, atol=1e-9)
+        assert np.array_equal(mir["term"], ref["term"])
+        if k > 0:  # the mirrored rollout really is a different trajectory
+            assert np.abs(mir["obs"] - ref["obs"]).max() > 1e-2
+        mirrored.close()
+    base.close()
+
+
+def test_bad_inputs():
+    with pytest.raises(NoGaitError):
+        make_env("bolt", speed=40.0)
+    env = make_env("bolt")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(6, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(5))
+    with pytest.raises(ValueError, match="bound"):
+        make_env("bolt", bound="tube")
+    env.close()
+
+
+def test_render_rgb_array():
+    env = make_env("bolt", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
+    env.close()
