@@ -1,0 +1,35 @@
+"""SLIP template: model, periodic running gait, control-rate reference, space-time bounds.
+
+Depends only on scalar robot parameters (SlipParams), nothing else of symslip.
+"""
+
+from .bound import DIMS, BoundCheck, ConstBound, SlipBound, make_bound
+from .gait import DEFAULT_APEX_HEIGHT, NoGaitError, SlipGait, gait_speed_range, gait_summary, periodic_gait
+from .model import SlipParams
+from .reference import (
+    DEFAULT_HORIZON_S,
+    SlipReference,
+    clear_reference_cache,
+    reference,
+    reference_cache_info,
+)
+
+__all__ = [
+    "DEFAULT_APEX_HEIGHT",
+    "DEFAULT_HORIZON_S",
+    "DIMS",
+    "BoundCheck",
+    "ConstBound",
+    "NoGaitError",
+    "SlipBound",
+    "SlipGait",
+    "SlipParams",
+    "SlipReference",
+    "clear_reference_cache",
+    "gait_speed_range",
+    "gait_summary",
+    "make_bound",
+    "periodic_gait",
+    "reference",
+    "reference_cache_info",
+]

@@ -1,0 +1,128 @@
+"""Space-time bounds around the SLIP reference (episode termination).
+
+A bound is a centre c(k) and a half-width ρ(k) per control step k over the CoM state
+s = [x, y, z, ẋ, ẏ, ż]; the robot is inside iff |s_G − c(k)| < ρ(k) in every dimension
+(strict; NaN is outside).
+
+- SlipBound (B, the paper's): c = s_S(k), ρ = ε·[∞, r0/2, r0/4, Δẋ_S, Δż_S/2, Δż_S/2], with
+  Δ = max − min of that SLIP velocity over the current gait cycle; ε = 0.75.
+- ConstBound (B_const, "without SLIP"): bounds only the lateral position and the forward
+  velocity, c = [·, 0, ·, ẋ_des, ·, ·], ρ = ε·[∞, r0/2, ∞, Δẋ_S, ∞, ∞]; ε = 2.0. The forward
+  velocity half-width uses the SLIP gait's Δẋ_S as the natural scale of the in-stride speed
+  oscillation at that speed, so both bounds share one robot- and speed-dependent unit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .reference import SlipReference
+
+__all__ = ["DIMS", "BoundCheck", "ConstBound", "SlipBound", "make_bound"]
+
+DIMS = ("x", "y", "z", "xdot", "ydot", "zdot")
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """Result of one check: ``inside`` and the names (from DIMS) of violated dimensions."""
+
+    inside: bool
+    violated: tuple[str, ...]
+
+
+_INSIDE = BoundCheck(True, ())
+
+
+class _Bound:
+    kind: str
+    default_epsilon: float
+
+    def __init__(self, reference: SlipReference, epsilon: float | None, centre: np.ndarray, rho: np.ndarray):
+        self.reference = reference
+        self.epsilon = epsilon
+        self._centre = centre
+        self._rho = rho
+        for a in (self._centre, self._rho):
+            a.flags.writeable = False
+
+    @staticmethod
+    def _epsilon(epsilon: float | None, default: float) -> float:
+        epsilon = default if epsilon is None else float(epsilon)
+        if not (math.isfinite(epsilon) and epsilon > 0.0):
+            raise ValueError(f"bound epsilon must be a positive finite number, got {epsilon!r}")
+        return epsilon
+
+    def rho(self, step: int) -> np.ndarray:
+        """Half-widths ρ(k) (6,) in the order of DIMS (read-only view)."""
+        return self._rho[self.reference.check_step(step)]
+
+    def centre(self, step: int) -> np.ndarray:
+        """Centre c(k) (6,) (read-only view)."""
+        return self._centre[self.reference.check_step(step)]
+
+    def check(self, s_G: np.ndarray, step: int) -> BoundCheck:
+        """Is the CoM state s_G = [x, y, z, ẋ, ẏ, ż] inside at control step ``step``?"""
+        self.reference.check_step(step)
+        ok = np.abs(np.subtract(s_G, self._centre[step])) < self._rho[step]
+        if ok.all():
+            return _INSIDE
+        return BoundCheck(False, tuple(d for d, o in zip(DIMS, ok.tolist()) if not o))
+
+    def contains(self, states: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """Vectorised membership: states (B, 6), steps (B,) → (B,) bool."""
+        steps = np.asarray(steps)
+        outside = (steps < 0) | (steps >= self.reference.n_steps)
+        if outside.any():
+            self.reference.check_step(int(steps[outside].flat[0]))
+        return np.all(np.abs(np.asarray(states) - self._centre[steps]) < self._rho[steps], axis=-1)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(epsilon={self.epsilon:g}, speed={self.reference.speed:g})"
+
+
+class SlipBound(_Bound):
+    """B: ρ = ε·[∞, r0/2, r0/4, Δẋ_S, Δż_S/2, Δż_S/2] around the SLIP state s_S(k)."""
+
+    kind = "slip"
+    default_epsilon = 0.75
+
+    def __init__(self, reference: SlipReference, epsilon: float | None = default_epsilon):
+        eps = self._epsilon(epsilon, self.default_epsilon)
+        r0 = reference.params.r0
+        dx, dz = reference.delta_xdot, reference.delta_zdot
+        inf = np.full_like(dx, np.inf)
+        rho = eps * np.stack([inf, np.full_like(dx, r0 / 2), np.full_like(dx, r0 / 4), dx, dz / 2, dz / 2], axis=1)
+        super().__init__(reference, eps, reference.state, rho)
+
+
+class ConstBound(_Bound):
+    """B_const: |y| < ε·r0/2 and |ẋ − ẋ_des| < ε·Δẋ_S; every other dimension unbounded."""
+
+    kind = "const"
+    default_epsilon = 2.0
+
+    def __init__(self, reference: SlipReference, epsilon: float | None = default_epsilon):
+        eps = self._epsilon(epsilon, self.default_epsilon)
+        n, r0 = reference.n_steps, reference.params.r0
+        centre = np.zeros((n, 6))
+        centre[:, 3] = reference.speed
+        rho = np.full((n, 6), np.inf)
+        rho[:, 1] = eps * r0 / 2
+        rho[:, 3] = eps * reference.delta_xdot
+        super().__init__(reference, eps, centre, rho)
+
+
+_KINDS = {cls.kind: cls for cls in (SlipBound, ConstBound)}
+
+
+def make_bound(kind: str, reference: SlipReference, epsilon: float | None = None) -> SlipBound | ConstBound:
+    """Bound of ``kind`` ("slip" or "const"); epsilon None takes the kind's default (0.75, 2.0)."""
+    try:
+        cls = _KINDS[kind]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown bound kind {kind!r}; valid kinds: {', '.join(map(repr, _KINDS))}") from None
+    return cls(reference, epsilon)
