@@ -146,6 +146,15 @@ def test_mdp_is_symmetric(robot):
     base.close()
 
 
+def test_full_length_episode_truncates():
+    env = make_env("bolt", max_episode_steps=30, epsilon=20.0)
+    env.reset(seed=0)
+    for t in range(30):
+        *_, terminated, truncated, _ = env.step(np.zeros(6))
+        assert not terminated and truncated == (t == 29)
+    env.close()
+
+
 def test_bad_inputs():
     with pytest.raises(NoGaitError):
         make_env("bolt", speed=40.0)

@@ -17,7 +17,7 @@ import pinocchio as pin
 from symslip.envs.simulation import SimConfig, Simulation
 from symslip.groups import analyse_robot, mirror_state
 from symslip.robots import Robot, load_robot
-from symslip.slip import SlipParams, make_bound, reference
+from symslip.slip import SlipParams, make_bound, periodic_gait, reference
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,10 @@ class LocomotionEnv(gym.Env):
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
                             k_rel=k_rel)
         # One reference per (robot, speed, dt): cached by symslip.slip, so resets never recompute it.
-        self.reference = reference(params, self.config.speed, self.dt, horizon_s=(max_episode_steps + 1) * self.dt)
+        # Episodes start at the apex of cycle 0, so the horizon covers one cycle more than an episode.
+        period = periodic_gait(params, self.config.speed).period
+        horizon = (max_episode_steps + int(np.ceil(period / self.dt)) + 1) * self.dt
+        self.reference = reference(params, self.config.speed, self.dt, horizon_s=horizon)
         self.bound = make_bound(bound, self.reference, epsilon)
         rs = analyse_robot(self.robot)
         self.symmetry = rs.symmetry()
