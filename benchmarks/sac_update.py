@@ -1,0 +1,104 @@
+"""Cost of one full SAC update (replay sample + critic, actor, temperature and target steps) per
+symmetry mode, Bolt's dims, 2×256 networks, batch 256, one torch thread; modes timed round-robin
+in one run and reported as ratios to plain SAC. Then end-to-end training env steps per second.
+
+    python benchmarks/sac_update.py [--rounds 30] [--updates 10] [--env-steps 2000]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+from symslip import load_robot, robot_symmetry
+from symslip.sac import Augment, Replay, SACAgent, SACConfig, SymmetryLoss, make_networks, parse_symmetry, sac_update
+
+MODES = ("none", "loss", "augment", "equivariant", "loss+augment+equivariant")
+
+
+def update_fn(mode: str, sym, buffer: Replay):
+    modes = parse_symmetry(mode)
+    agent = SACAgent(*make_networks(sym, "equivariant" in modes, (256, 256)))
+    augment = Augment(sym) if "augment" in modes else None
+    sym_loss = SymmetryLoss(sym) if "loss" in modes else None
+    target_entropy = -float(sym.action_layout.size)
+    return lambda: sac_update(agent, buffer.sample(), 0.995, 0.005, target_entropy, augment, sym_loss)
+
+
+def time_updates(rounds: int, updates: int) -> dict[str, float]:
+    sym = robot_symmetry(load_robot("bolt"))
+    n, m = sym.obs_layout.size, sym.action_layout.size
+    buffer = Replay(100_000, 256, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5_000):
+        buffer.add(rng.normal(size=n), rng.uniform(-1, 1, m), rng.uniform(), rng.normal(size=n), rng.uniform() < 0.01)
+    fns = {mode: update_fn(mode, sym, buffer) for mode in MODES}
+    for fn in fns.values():  # warm up
+        for _ in range(5):
+            fn()
+    times: dict[str, list[float]] = {mode: [] for mode in MODES}
+    for _ in range(rounds):
+        for mode, fn in fns.items():
+            t = time.perf_counter()
+            for _ in range(updates):
+                fn()
+            times[mode].append((time.perf_counter() - t) / updates)
+    return {mode: statistics.median(ts) for mode, ts in times.items()}
+
+
+def env_steps_per_second(steps: int, symmetry: str) -> tuple[float, float]:
+    """(random-action env steps/s, training env steps/s with one update per step) on Bolt."""
+    from symslip.envs import make_env
+    from symslip.sac import train
+
+    env = make_env("bolt")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    t = time.perf_counter()
+    for _ in range(steps):
+        if any(env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))[2:4]):
+            env.reset()
+    raw = steps / (time.perf_counter() - t)
+    env.close()
+    with tempfile.TemporaryDirectory() as out:
+        config = SACConfig(symmetry=symmetry, total_steps=2 * steps, warmup_steps=steps, checkpoint_interval=10 ** 9)
+        clock: dict[int, float] = {}
+
+        def tick(step: int) -> None:  # time the second half only, where every step also updates
+            if step in (steps, 2 * steps):
+                clock[step] = time.perf_counter()
+        train(config, out, progress=False, callback=tick)
+        learning = steps / (clock[2 * steps] - clock[steps])
+    return raw, learning
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--rounds", type=int, default=30)
+    p.add_argument("--updates", type=int, default=10)
+    p.add_argument("--env-steps", type=int, default=2000)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    times = time_updates(args.rounds, args.updates)
+    base = times["none"]
+    print(f"SAC update, Bolt dims, 2x256, batch 256, 1 thread; median of {args.rounds} rounds")
+    for mode, t in times.items():
+        print(f"  {mode:<26} {1e3 * t:7.2f} ms   {t / base:5.2f}x plain")
+    try:
+        import symslip.envs
+        symslip.envs.make_env  # noqa: B018
+    except (ImportError, AttributeError):
+        print("end-to-end: symslip.envs.make_env not available yet")
+        return
+    for symmetry in ("none", "equivariant"):
+        raw, learning = env_steps_per_second(args.env_steps, symmetry)
+        print(f"end-to-end Bolt ({symmetry}): {raw:7.0f} env steps/s random actions, "
+              f"{learning:6.1f} env steps/s training (utd 1)")
+
+
+if __name__ == "__main__":
+    main()

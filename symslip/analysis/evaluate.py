@@ -1,0 +1,112 @@
+"""Evaluate a trained policy: episode length, return, forward speed, cost of transport,
+measured symmetry error, and a video of the gait."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from symslip.nets import MLPActor, export
+from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint
+from symslip.sac.config import SACConfig
+from symslip.sac.symmetry import make_networks, symmetry_error
+from symslip.sac.trainer import EnvFactory, episode_seed, make_config_env, run_meta
+
+GRAVITY = 9.81
+EVAL_SEED = 10_000  # evaluation episodes use other reset seeds than training
+
+
+def policy_file(run: Path) -> Path:
+    """A run folder's final policy.pt, else its latest checkpoint; a file is returned as is."""
+    run = Path(run)
+    if run.is_file():
+        return run
+    if (run / "policy.pt").is_file():
+        return run / "policy.pt"
+    path = latest_checkpoint(run) if run.is_dir() else None
+    if path is None:
+        raise CheckpointError(f"{run} holds no policy.pt and no checkpoint")
+    return path
+
+
+def load_actor(path: Path, env, config: SACConfig, state: dict) -> nn.Module:
+    """The plain-torch actor of a policy.pt or checkpoint ``state``, checked against ``env``."""
+    check_compatible(state["meta"], run_meta(env, config), path)
+    if "plain_actor" in state:
+        actor = MLPActor(state["meta"]["obs_dim"], state["meta"]["act_dim"], config.hidden)
+        actor.load_state_dict(state["plain_actor"])
+        return actor.eval()
+    actor = make_networks(env.unwrapped.symmetry, "equivariant" in config.modes, config.hidden)[0]
+    actor.load_state_dict({k[len("actor."):]: v for k, v in state["agent"].items() if k.startswith("actor.")})
+    return export(actor).eval()
+
+
+def _write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
+    import imageio.v2 as imageio
+
+    if video.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is not None:
+        imageio.mimsave(video, frames, fps=fps)
+        return video
+    video = video.with_suffix(".gif")
+    imageio.mimsave(video, frames, duration=1000.0 / fps, loop=0)
+    return video
+
+
+@torch.no_grad()
+def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int = 25,
+             env_fn: EnvFactory | None = None, seed: int = EVAL_SEED, **overrides) -> dict:
+    """Run ``episodes`` deterministic episodes (action tanh(μ(s))) of the policy in ``run``.
+
+    ``run``: a run folder (its policy.pt, else its latest checkpoint) or one such file.
+    ``overrides``: config fields to change for evaluation (e.g. ``speed=2.1``); another robot
+    or other dimensions than the policy's raise :class:`CheckpointError`.
+    Returns means over episodes of episode_length, return, forward_speed (mean CoM ẋ, m/s), and
+    cost_of_transport = Σ power·dt / (m g · distance travelled) over all episodes (None when the
+    robot did not move forward), plus symmetry_error (see :func:`symslip.sac.symmetry.symmetry_error`)
+    over the visited states, and ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked.
+    """
+    path = policy_file(run)
+    state = load_checkpoint(path)
+    config = SACConfig.from_dict({**state["config"], **overrides})
+    env = (env_fn or make_config_env)(config, render_mode="rgb_array" if video else None)
+    try:
+        actor = load_actor(path, env, config, state)
+        dt, mass = env.unwrapped.dt, env.unwrapped.robot.mass
+        every = max(1, round(1.0 / (fps * dt)))
+        lengths, returns, speeds, frames, visited = [], [], [], [], []
+        energy = distance = 0.0
+        for k in range(episodes):
+            obs, info = env.reset(seed=episode_seed(seed, k))
+            x0 = info["com_state"][0] if "com_state" in info else None
+            ep_speed, ep_return, done, t = [], 0.0, False, 0
+            while not done:
+                if video and k == 0 and t % every == 0:
+                    frames.append(env.render())
+                visited.append(obs)
+                mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
+                obs, reward, terminated, truncated, info = env.step(torch.tanh(mean).numpy())
+                com = np.asarray(info["com_state"])
+                x0 = com[0] if x0 is None else x0
+                ep_speed.append(com[3])
+                energy += float(info["power"]) * dt
+                ep_return, done, t = ep_return + float(reward), terminated or truncated, t + 1
+            distance += com[0] - x0
+            lengths.append(t)
+            returns.append(ep_return)
+            speeds.append(float(np.mean(ep_speed)))
+        states = torch.as_tensor(np.asarray(visited, dtype=np.float32))
+        states = states[torch.linspace(0, len(states) - 1, min(len(states), 4096)).long()]
+        result = {"run": str(path), "robot": state["meta"]["robot"], "episodes": episodes,
+                  "episode_length": float(np.mean(lengths)), "return": float(np.mean(returns)),
+                  "forward_speed": float(np.mean(speeds)),
+                  "cost_of_transport": energy / (mass * GRAVITY * distance) if distance > 0 else None,
+                  "symmetry_error": symmetry_error(actor, env.unwrapped.symmetry, states),
+                  "episode_lengths": lengths, "returns": returns}
+        if video:
+            result["video"] = str(_write_video(frames, Path(video), fps))
+        return result
+    finally:
+        env.close()

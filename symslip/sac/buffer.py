@@ -1,0 +1,45 @@
+"""Transition replay: a torchrl ReplayBuffer (LazyTensorStorage, seeded sampler) that checkpoints exactly."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+
+
+class Replay:
+    """Uniform replay of (obs, action, reward, next_obs, done) transitions.
+
+    ``state_dict`` holds only the filled part of the storage, the writer cursor and the sampler's
+    generator state, so a restored buffer samples exactly what the original would have.
+    """
+
+    def __init__(self, capacity: int, batch_size: int, seed: int) -> None:
+        self.generator = torch.Generator().manual_seed(seed)
+        self.rb = ReplayBuffer(storage=LazyTensorStorage(capacity), batch_size=batch_size,
+                               generator=self.generator)
+
+    def __len__(self) -> int:
+        return len(self.rb)
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, done: bool) -> None:
+        self.rb.add(TensorDict(obs=torch.as_tensor(obs, dtype=torch.float32),
+                               action=torch.as_tensor(action, dtype=torch.float32),
+                               reward=torch.tensor(reward, dtype=torch.float32),
+                               next_obs=torch.as_tensor(next_obs, dtype=torch.float32),
+                               done=torch.tensor(float(done))))
+
+    def sample(self) -> TensorDict:
+        return self.rb.sample()
+
+    def state_dict(self) -> dict:
+        n = len(self.rb)
+        data = self.rb.storage[:n].to_dict() if n else None
+        return {"data": data, "writer": self.rb.writer.state_dict(), "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["data"] is not None:
+            data = TensorDict(state["data"], batch_size=[len(state["data"]["reward"])])
+            self.rb.extend(data)
+        self.rb.writer.load_state_dict(state["writer"])
+        self.generator.set_state(state["generator"])

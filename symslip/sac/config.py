@@ -1,0 +1,100 @@
+"""SAC configuration: every number a user might change, with the paper's values as defaults."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+SYMMETRY_MODES = ("loss", "augment", "equivariant")
+"""Composable symmetry mechanisms; a mode string is "none" or a '+'-join of these."""
+
+
+def parse_symmetry(mode: str) -> frozenset[str]:
+    """ "loss+augment" -> {"loss", "augment"}; "none" -> {} (ValueError naming the valid modes)."""
+    parts = [p.strip() for p in mode.split("+")] if mode.strip() != "none" else []
+    bad = [p for p in parts if p not in SYMMETRY_MODES]
+    if bad or not (parts or mode.strip() == "none"):
+        raise ValueError(f"unknown symmetry mode {mode!r}: valid modes are 'none', "
+                         f"{', '.join(repr(m) for m in SYMMETRY_MODES)} or a '+'-combination "
+                         f"such as 'loss+augment'")
+    return frozenset(parts)
+
+
+@dataclass
+class SACConfig:
+    """Symmetric SAC on a symslip locomotion env (or any env exposing a ``symmetry``)."""
+
+    # task
+    robot: str = "bolt"
+    speed: float = 1.05
+    bound: str = "slip"
+    epsilon: float | None = None          # None: the env's default for the bound
+    max_episode_steps: int = 1000
+    # symmetry
+    symmetry: str = "none"                # "none" | "loss" | "augment" | "equivariant" | '+'-combination
+    sym_loss_weight: float = 1.0
+    # SAC
+    total_steps: int = 1_000_000
+    gamma: float = 0.995
+    lr: float = 3e-4
+    batch_size: int = 256
+    hidden: tuple[int, ...] = (256, 256)
+    tau: float = 0.005
+    init_alpha: float = 0.05             # rewards are in [0, 1]: alpha = 1 lets entropy swamp them early
+    target_entropy: float | None = None   # None: −|A|
+    buffer_size: int = 1_000_000
+    warmup_steps: int = 5_000             # uniform random actions, no updates
+    utd_ratio: float = 1.0                # gradient updates per env step (may be fractional)
+    # bookkeeping
+    seed: int = 0
+    log_interval: int = 1_000             # env steps between loss rows in metrics.csv / TensorBoard
+    checkpoint_interval: int = 20_000     # env steps between checkpoints (taken at the next episode end)
+    env_kwargs: dict = field(default_factory=dict)  # further keyword arguments of the env factory
+
+    def __post_init__(self) -> None:
+        self.hidden = tuple(int(h) for h in self.hidden)
+        self.validate()
+
+    @property
+    def modes(self) -> frozenset[str]:
+        return parse_symmetry(self.symmetry)
+
+    def validate(self) -> None:
+        """ValueError naming the first bad field."""
+        from symslip.robots import known_robots
+
+        if self.robot not in known_robots() and not Path(self.robot).is_file():
+            raise ValueError(f"unknown robot {self.robot!r}: known robots are {', '.join(known_robots())} "
+                             f"(or give the path of a robot card)")
+        self.modes  # noqa: B018  (raises on a bad mode string)
+        checks = {"gamma": 0 < self.gamma <= 1, "lr": self.lr > 0, "batch_size": self.batch_size > 0,
+                  "tau": 0 < self.tau <= 1, "init_alpha": self.init_alpha > 0,
+                  "buffer_size": self.buffer_size >= self.batch_size, "warmup_steps": self.warmup_steps >= 0,
+                  "utd_ratio": self.utd_ratio > 0, "total_steps": self.total_steps >= 0,
+                  "sym_loss_weight": self.sym_loss_weight >= 0, "max_episode_steps": self.max_episode_steps > 0,
+                  "log_interval": self.log_interval > 0, "checkpoint_interval": self.checkpoint_interval > 0,
+                  "hidden": len(self.hidden) > 0 and min(self.hidden) > 0}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SACConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown SACConfig fields {unknown}; valid fields: {sorted(names)}")
+        return cls(**d)
+
+    def save(self, path: Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: Path) -> "SACConfig":
+        return cls.from_dict(json.loads(Path(path).read_text()))

@@ -1,0 +1,344 @@
+"""Symmetric SAC: distribution, symmetry pieces, update, training, exact resume, bad input."""
+import csv
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from symslip import load_robot, robot_symmetry
+from symslip.analysis.evaluate import evaluate
+from symslip.cli import main as cli
+from symslip.nets import EquivariantActor, MLPActor
+from symslip.sac import (Augment, CheckpointError, SACAgent, SACConfig, SymmetryLoss, Trainer, TrainingDiverged,
+                         latest_checkpoint, load_checkpoint, make_networks, parse_symmetry, sac_update,
+                         symmetry_error, train)
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module", params=["bolt", "solo"])
+def sym(request):
+    return robot_symmetry(load_robot(request.param))
+
+
+class ToySymmetricEnv(gym.Env):
+    """s' = A s + B a + noise, truly symmetric: A ρ_S(g) = ρ_S(g) A and B ρ_A(g) = ρ_S(g) B.
+
+    The range of B is unstable (×1.05 per step), the rest decays; the episode ends when |s| > 2,
+    so random actions die within tens of steps and a stabilising policy survives.
+    Carries a robot's real :class:`Symmetry` and the info keys of the symslip envs.
+    """
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, robot="bolt", nan_at_step=None, render_mode=None):
+        self.robot, self.render_mode, self.nan_at_step, self.dt = load_robot(robot), render_mode, nan_at_step, 0.005
+        self.symmetry = sym = robot_symmetry(self.robot)
+        n, m = sym.obs_layout.size, sym.action_layout.size
+        rng = np.random.default_rng(0)
+        S = [sym.obs_matrix(g) for g in sym.elements]
+        Ac = [sym.action_matrix(g) for g in sym.elements]
+        self.B = 0.15 * sum(s @ rng.normal(size=(n, m)) @ a.T for s, a in zip(S, Ac)) / len(S) / math.sqrt(m)
+        P = self.B @ np.linalg.pinv(self.B)
+        self.A = 0.8 * np.eye(n) + 0.25 * P
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (m,), np.float32)
+        self.total_steps = 0
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = self.np_random.normal(scale=0.3, size=self.A.shape[0])
+        self.x = 0.0
+        return self.s.astype(np.float32), {}
+
+    def step(self, action):
+        a = np.clip(action, -1, 1)
+        self.s = self.A @ self.s + self.B @ a + 0.02 * self.np_random.normal(size=self.s.shape)
+        self.x += 0.5 * self.dt
+        self.total_steps += 1
+        reward = 1.0 - 0.1 * float(a @ a) / len(a)
+        if self.nan_at_step is not None and self.total_steps >= self.nan_at_step:
+            reward = float("nan")
+        info = {"com_state": np.array([self.x, 0, 0, 0.5, 0, 0]), "power": float(a @ a)}
+        return self.s.astype(np.float32), reward, bool(np.linalg.norm(self.s) > 2.0), False, info
+
+    def render(self):
+        img = np.zeros((32, 32, 3), np.uint8)
+        img[..., 0] = min(255, int(100 * np.linalg.norm(self.s)))
+        return img
+
+
+def toy_env(**kw):
+    def make(config, render_mode=None):
+        return gym.wrappers.TimeLimit(ToySymmetricEnv(config.robot, render_mode=render_mode, **kw),
+                                      config.max_episode_steps)
+    return make
+
+
+def small_config(**kw):
+    base = dict(hidden=(64, 64), batch_size=64, warmup_steps=200, buffer_size=10_000, max_episode_steps=200,
+                checkpoint_interval=100, log_interval=50, seed=3)
+    return SACConfig(**{**base, **kw})
+
+
+# -- config and bad input ---------------------------------------------------------------------------------
+
+def test_symmetry_modes_parse_and_bad_input_lists_valid_ones():
+    assert parse_symmetry("none") == frozenset()
+    assert parse_symmetry("loss+augment+equivariant") == {"loss", "augment", "equivariant"}
+    for bad in ("mirror", "loss+", "", "none+loss"):
+        with pytest.raises(ValueError, match="valid modes are 'none', 'loss', 'augment', 'equivariant'"):
+            SACConfig(symmetry=bad)
+    with pytest.raises(ValueError, match="unknown robot 'wheelbarrow': known robots are bolt, solo"):
+        SACConfig(robot="wheelbarrow")
+    with pytest.raises(ValueError, match="gamma"):
+        SACConfig(gamma=1.5)
+    assert SACConfig.from_dict(SACConfig(symmetry="loss").to_dict()) == SACConfig(symmetry="loss")
+
+
+def test_cli_bad_robot_and_symmetry(capsys):
+    assert cli(["train", "--robot", "wheelbarrow", "--steps", "10", "--out", "unused"]) == 2
+    assert "known robots are bolt, solo" in capsys.readouterr().err
+    assert cli(["train", "--symmetry", "mirror", "--steps", "10", "--out", "unused"]) == 2
+    assert "valid modes are 'none', 'loss', 'augment', 'equivariant'" in capsys.readouterr().err
+
+
+# -- distribution and symmetry pieces ---------------------------------------------------------------------
+
+def test_tanh_normal_log_prob_matches_change_of_variables():
+    torch.manual_seed(0)
+    agent = SACAgent(*make_networks(robot_symmetry(load_robot("bolt")), False, (32,))).double()
+    mean, log_std, pi = agent.policy(3 * torch.randn(4000, 24, dtype=torch.float64))
+    y, logp = pi.rsample_and_log_prob()
+    # log p(y) = log N(x; μ, σ) − log|dy/dx| at x = atanh(y), the Jacobian by central differences
+    ok = y.abs().max(-1).values < 0.999  # where the finite difference is well conditioned
+    x, h = torch.atanh(y[ok]), 1e-5
+    jac = (torch.tanh(x + h) - torch.tanh(x - h)) / (2 * h)
+    ref = (torch.distributions.Normal(mean[ok], log_std[ok].exp()).log_prob(x) - jac.log()).sum(-1)
+    assert ok.sum() > 2000
+    assert torch.allclose(logp[ok], ref, rtol=1e-6, atol=1e-6)
+    # saturated actions are scored on their own pre-tanh sample: finite; and the density integrates to one
+    assert torch.isfinite(pi.rsample_and_log_prob()[1].float()).all()
+    from torchrl.modules import TanhNormal
+    grid = torch.linspace(-1 + 1e-7, 1 - 1e-7, 400_001, dtype=torch.float64)
+    for loc, scale in ((0.0, 1.0), (1.5, 0.4), (-0.7, 2.0)):
+        d = TanhNormal(torch.tensor([loc], dtype=torch.float64), torch.tensor([scale], dtype=torch.float64), event_dims=1)
+        assert torch.trapezoid(d.log_prob(grid[:, None]).exp(), grid).item() == pytest.approx(1.0, abs=2e-3)
+
+
+def test_symmetry_loss_and_error_zero_for_equivariant_actor_positive_for_mlp(sym):
+    torch.manual_seed(0)
+    obs = torch.randn(512, sym.obs_layout.size)
+    loss = SymmetryLoss(sym, weight=1.0)
+    for actor, equivariant in ((EquivariantActor(sym.obs_rep, sym.action_rep, sym.std_rep, (64, 64)), True),
+                               (MLPActor(sym.obs_layout.size, sym.action_layout.size, (64, 64)), False)):
+        mean, log_std = actor(obs)
+        value, err = loss(actor, obs, mean, log_std).item(), symmetry_error(actor, sym, obs)
+        if equivariant:
+            assert value < 1e-5 and err < 1e-5
+        else:
+            assert value > 0.05 * (len(sym.elements) - 1) and err > 0.05
+    # the loss is Σ_g E‖·‖ with weight, by hand for one element
+    actor = MLPActor(sym.obs_layout.size, sym.action_layout.size, (16,))
+    mean, log_std = actor(obs)
+    manual = 0.0
+    for g in sym.elements[1:]:
+        m, ls = actor(obs @ torch.as_tensor(np.linalg.inv(sym.obs_matrix(g)).T, dtype=torch.float32))
+        A = torch.as_tensor(sym.action_matrix(g), dtype=torch.float32)
+        manual += ((mean - m @ A.T).norm(dim=-1) + (log_std.exp() - ls.exp() @ A.abs().T).norm(dim=-1)).mean()
+    assert SymmetryLoss(sym, weight=2.5)(actor, obs, mean, log_std).item() == pytest.approx(2.5 * manual.item(), rel=1e-5)
+
+
+def test_augment_gives_group_order_times_the_batch_correctly_mirrored(sym):
+    torch.manual_seed(0)
+    n, m, B = sym.obs_layout.size, sym.action_layout.size, 32
+    batch = TensorDict(obs=torch.randn(B, n), action=torch.rand(B, m) * 2 - 1, reward=torch.rand(B),
+                       next_obs=torch.randn(B, n), done=(torch.rand(B) < 0.2).float(), batch_size=[B])
+    out = Augment(sym)(batch)
+    G = len(sym.elements)
+    assert out.batch_size == torch.Size([G * B]) and out["obs"].shape == (G * B, n)
+    for k, g in enumerate(sym.elements):
+        rows = slice(k * B, (k + 1) * B)
+        S = torch.as_tensor(sym.obs_matrix(g), dtype=torch.float32)
+        A = torch.as_tensor(sym.action_matrix(g), dtype=torch.float32)
+        assert torch.allclose(out["obs"][rows], batch["obs"] @ S.T)
+        assert torch.allclose(out["next_obs"][rows], batch["next_obs"] @ S.T)
+        assert torch.allclose(out["action"][rows], batch["action"] @ A.T)
+        assert torch.equal(out["reward"][rows], batch["reward"]) and torch.equal(out["done"][rows], batch["done"])
+
+
+# -- the update --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mode", ["none", "loss", "augment", "equivariant", "loss+augment+equivariant"])
+def test_sac_update_every_mode(mode):
+    sym = robot_symmetry(load_robot("bolt"))
+    modes = parse_symmetry(mode)
+    torch.manual_seed(0)
+    agent = SACAgent(*make_networks(sym, "equivariant" in modes, (32, 32)))
+    B = 64
+    batch = TensorDict(obs=torch.randn(B, 24), action=torch.rand(B, 6) * 2 - 1, reward=torch.rand(B),
+                       next_obs=torch.randn(B, 24), done=torch.zeros(B), batch_size=[B])
+    before = {k: v.clone() for k, v in agent.state_dict().items()}
+    for _ in range(5):
+        stats = sac_update(agent, batch, 0.995, 0.005, -6.0, Augment(sym) if "augment" in modes else None,
+                           SymmetryLoss(sym) if "loss" in modes else None)
+    assert all(math.isfinite(v.item()) for v in stats.values())
+    after = agent.state_dict()
+    for key in before:  # every parameter moved: actor, both critics, targets, temperature
+        assert not torch.equal(before[key], after[key]), key
+    for t, q in zip(agent.targets.parameters(), agent.critics.parameters()):
+        assert not t.requires_grad and not torch.equal(t, q)
+    if "equivariant" in modes:  # targets stay invariant: no stale or broken weight after Polyak updates
+        obs, act = torch.randn(16, 24), torch.rand(16, 6)
+        for q in [*agent.critics, *agent.targets]:
+            g = sym.elements[1]
+            assert torch.allclose(q(sym.mirror_obs(obs, g), sym.mirror_action(act, g)), q(obs, act), atol=1e-5)
+        assert symmetry_error(agent.actor, sym, obs) < 1e-5
+
+
+# -- training, resume, failure modes (toy env) ------------------------------------------------------------
+
+def random_policy_length(env_fn, config, episodes=20):
+    env, rng, lengths = env_fn(config), np.random.default_rng(0), []
+    for k in range(episodes):
+        env.reset(seed=k)
+        t, done = 0, False
+        while not done:
+            _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+            t, done = t + 1, term or trunc
+        lengths.append(t)
+    return float(np.mean(lengths))
+
+
+@pytest.fixture(scope="module")
+def toy_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("toy") / "run"
+    config = small_config(total_steps=3000)
+    trainer = train(config, out, env_fn=toy_env(), progress=False)
+    return out, config, trainer
+
+
+def test_training_beats_random_policy_and_writes_run_folder(toy_run):
+    out, config, trainer = toy_run
+    assert trainer.step == 3000
+    for name in ("config.json", "metrics.csv", "policy.pt", "curves.png", "checkpoints/latest"):
+        assert (out / name).exists(), name
+    assert list((out / "tb").glob("events.out.tfevents.*"))
+    assert len(list((out / "checkpoints").glob("step_*.pt"))) == 1
+    resolved = json.loads((out / "config.json").read_text())
+    assert resolved["target_entropy"] == -6.0 and resolved["gamma"] == 0.995
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert any(r["q_loss"] for r in rows) and any(r["return"] for r in rows)
+    result = evaluate(out, episodes=10, env_fn=toy_env())
+    assert result["episode_length"] > 3 * random_policy_length(toy_env(), config)
+
+
+def test_evaluate_reports_metrics_symmetry_error_and_video(toy_run, tmp_path):
+    out, config, _ = toy_run
+    result = evaluate(out, episodes=2, video=tmp_path / "gait.mp4", env_fn=toy_env())
+    for key in ("episode_length", "return", "forward_speed", "cost_of_transport", "symmetry_error"):
+        assert key in result
+    assert result["forward_speed"] == pytest.approx(0.5)
+    assert result["cost_of_transport"] > 0 and result["symmetry_error"] > 1e-3  # a plain MLP is not symmetric
+    assert result["video"].endswith((".mp4", ".gif")) and (tmp_path / result["video"]).stat().st_size > 0
+    eq = tmp_path / "eq"
+    train(small_config(total_steps=250, symmetry="equivariant"), eq, env_fn=toy_env(), progress=False)
+    assert evaluate(eq, episodes=1, env_fn=toy_env())["symmetry_error"] < 1e-5
+
+
+def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
+    straight = train(config(), tmp_path / "straight", env_fn=env_fn, progress=False)
+
+    def kill(step):
+        if step == kill_at:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        train(config(), tmp_path / "killed", env_fn=env_fn, progress=False, callback=kill)
+    assert kill_at - 200 <= load_checkpoint(latest_checkpoint(tmp_path / "killed"))["step"] < kill_at
+    resumed = train(config(), tmp_path / "killed", resume=True, env_fn=env_fn, progress=False)
+    a, b = straight.agent.state_dict(), resumed.agent.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / "straight" / "metrics.csv").read_text() == (tmp_path / "killed" / "metrics.csv").read_text()
+
+
+def test_resume_after_kill_is_bit_identical(tmp_path):
+    config = lambda: small_config(total_steps=600, symmetry="loss+augment", utd_ratio=1.5)  # noqa: E731
+    check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=470)
+
+
+def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):
+    out = tmp_path / "nan"
+    with pytest.raises(TrainingDiverged, match="non-finite loss at step") as exc:
+        train(small_config(total_steps=2000), out, env_fn=toy_env(nan_at_step=700), progress=False)
+    path = latest_checkpoint(out)
+    assert str(path) in str(exc.value)
+    state = load_checkpoint(path)
+    assert state["step"] < 700 and all(torch.isfinite(v).all() for v in state["agent"].values())
+    assert not (out / "policy.pt").exists()
+
+
+def test_checkpoint_of_another_robot_is_rejected(tmp_path):
+    out = tmp_path / "bolt"
+    train(small_config(total_steps=250), out, env_fn=toy_env(), progress=False)
+    msg = r"is from robot 'bolt' \(obs 24, action 6\), but this run is robot 'solo' \(obs 28, action 8\)"
+    with pytest.raises(CheckpointError, match=msg):
+        Trainer(small_config(total_steps=500, robot="solo"), out, env_fn=toy_env(), resume=True)
+    with pytest.raises(CheckpointError, match=msg):
+        evaluate(out, episodes=1, env_fn=toy_env(), robot="solo")
+    with pytest.raises(CheckpointError, match="equivariant"):
+        Trainer(small_config(total_steps=500, symmetry="equivariant"), out, env_fn=toy_env(), resume=True)
+    with pytest.raises(ValueError, match="already holds a run"):
+        Trainer(small_config(), out, env_fn=toy_env())
+
+
+# -- Bolt (the real env) ----------------------------------------------------------------------------------
+
+def _bolt_env_available():
+    try:
+        from symslip.envs import make_env  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.make_env is not importable yet")
+
+
+@needs_bolt
+def test_short_bolt_training_beats_random_policy(tmp_path):
+    from symslip.sac import make_config_env
+    # α starts small: with rewards in [0, 1] the default α = 1 makes the first few thousand steps all entropy
+    config = SACConfig(robot="bolt", symmetry="equivariant", total_steps=4000, warmup_steps=1000, init_alpha=0.05,
+                       buffer_size=10_000, seed=0)
+    train(config, tmp_path / "bolt", progress=False)
+    result = evaluate(tmp_path / "bolt", episodes=5)
+    assert result["episode_length"] > random_policy_length(make_config_env, config, episodes=10)
+    assert result["symmetry_error"] < 1e-4
+
+
+@needs_bolt
+def test_cli_train_eval_resume(tmp_path, capsys):
+    out = str(tmp_path / "cli")
+    small = ["--set", "warmup_steps=100", "--set", "batch_size=32", "--set", "hidden=[32,32]",
+             "--set", "buffer_size=1000", "--no-progress"]
+    assert cli(["train", "--robot", "bolt", "--speed", "1.05", "--bound", "slip", "--symmetry", "loss+augment",
+                "--steps", "300", "--seed", "1", "--out", out, *small]) == 0
+    assert "trained 300 steps" in capsys.readouterr().out
+    assert cli(["eval", out, "--episodes", "1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert {"episode_length", "return", "forward_speed", "cost_of_transport", "symmetry_error"} <= set(result)
+    assert cli(["train", "--resume", out, "--steps", "400", "--no-progress"]) == 0
+    assert json.loads((tmp_path / "cli" / "config.json").read_text())["total_steps"] == 400
+    assert cli(["train", "--resume", out, "--robot", "solo", "--steps", "500"]) == 2
+    assert "is from robot 'bolt'" in capsys.readouterr().err
+
+
+@needs_bolt
+def test_bolt_resume_after_kill_is_bit_identical(tmp_path):
+    config = lambda: small_config(robot="bolt", total_steps=700, symmetry="augment", max_episode_steps=1000)  # noqa: E731
+    check_resume_after_kill_is_bit_identical(tmp_path, config, None, kill_at=520)
