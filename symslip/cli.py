@@ -58,11 +58,115 @@ def cmd_symmetry(args) -> int:
     return 0
 
 
+def cmd_slip(args) -> int:
+    """Reference SLIP gait of a robot at a speed: figures (JSON) and the Fig. 3 plot."""
+    from symslip.robots import load_robot
+    from symslip.slip import SlipParams, gait_summary, make_bound, periodic_gait, reference
+
+    robot = load_robot(args.robot)
+    params = SlipParams(mass=robot.mass, r0=robot.r0, n_stance_legs=robot.n_stance_legs, k_rel=args.k_rel)
+    gait = periodic_gait(params, args.speed, apex_height=args.apex_height)
+    summary = {"robot": robot.name, "speed": args.speed, **gait_summary(gait)}
+    if args.plot:
+        from symslip.analysis.slip_plot import plot_reference
+
+        ref = reference(params, args.speed, 1.0 / args.control_hz, horizon_s=4 * gait.period,
+                        apex_height=args.apex_height)
+        summary["plot"] = str(plot_reference(ref, make_bound(args.bound, ref, args.epsilon), args.plot))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{robot.name} SLIP running gait at {args.speed:+.3f} m/s (m = {robot.mass:.3f} kg, r0 = {robot.r0} m)")
+        for key, value in summary.items():
+            if key not in ("robot", "speed"):
+                print(f"  {key:>22}: {value:.6g}" if isinstance(value, float) else f"  {key:>22}: {value}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from symslip.analysis.report import make_report
+
+    page = make_report(args.experiment, steps=args.steps)
+    print(f"report: {page}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     """The main job: both robots' derived symmetry."""
     for robot in ("bolt", "solo"):
         _print_symmetry(_symmetry_report(argparse.Namespace(robot=robot, urdf=None, tol=1e-3)))
         print()
+    return 0
+
+
+_TRAIN_FLAGS = {"robot": "robot", "speed": "speed", "bound": "bound", "epsilon": "epsilon",
+                "symmetry": "symmetry", "steps": "total_steps", "seed": "seed"}
+
+
+def _parse_set(items: list[str]) -> dict:
+    """--set key=value pairs (values parsed as JSON when they are, else kept as strings)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def cmd_train(args) -> int:
+    """Train symmetric SAC (or continue a run with --resume DIR)."""
+    import logging
+
+    from symslip.sac import SACConfig, TrainingDiverged, latest_checkpoint, load_run_config, train
+
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its buffer-allocation note goes to stdout
+    given = {field: getattr(args, flag) for flag, field in _TRAIN_FLAGS.items() if getattr(args, flag) is not None}
+    given.update(_parse_set(args.set))
+    if args.resume is not None:
+        run_dir = args.resume
+        config = SACConfig.from_dict({**load_run_config(run_dir).to_dict(), **given})
+    elif args.out is None:
+        raise ValueError("train: give --out DIR for a new run, or --resume DIR to continue one")
+    else:
+        run_dir, config = args.out, SACConfig.from_dict(given)
+    try:
+        trainer = train(config, run_dir, resume=args.resume is not None, progress=not args.no_progress)
+    except TrainingDiverged as exc:
+        print(f"symslip train: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\nsymslip train: interrupted; continue with `symslip train --resume {run_dir}` "
+              f"(from {latest_checkpoint(run_dir)})", file=sys.stderr)
+        return 130
+    print(f"trained {trainer.step} steps, {trainer.episode} episodes -> {run_dir} "
+          f"(policy.pt, metrics.csv, curves.png, tb/)")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    """Evaluate a run's policy: episode length, return, speed, cost of transport, symmetry error, video."""
+    from symslip.analysis.evaluate import evaluate
+
+    overrides = {k: v for k, v in (("robot", args.robot), ("speed", args.speed)) if v is not None}
+    result = evaluate(args.run, episodes=args.episodes, video=args.video, **overrides)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    cot = result["cost_of_transport"]
+    print(f"{result['run']} ({result['robot']}, {result['episodes']} episodes)\n"
+          f"  episode length    {result['episode_length']:.1f} steps\n"
+          f"  return            {result['return']:.2f}\n"
+          f"  forward speed     {result['forward_speed']:.3f} m/s\n"
+          f"  cost of transport {'n/a (no forward progress)' if cot is None else f'{cot:.3f}'}\n"
+          f"  symmetry error    {result['symmetry_error']:.2e}")
+    if "video" in result:
+        note = " (GIF: install imageio-ffmpeg for mp4)" if str(args.video).endswith(".mp4") and \
+            result["video"].endswith(".gif") else ""
+        print(f"  video             {result['video']}{note}")
     return 0
 
 
@@ -77,9 +181,50 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="machine-readable output")
     s.set_defaults(func=cmd_symmetry)
 
+    sl = sub.add_parser("slip", help="periodic SLIP reference gait of a robot at a target speed")
+    sl.add_argument("robot", help="robot card name or path")
+    sl.add_argument("--speed", type=float, required=True, help="signed target forward speed [m/s]")
+    sl.add_argument("--apex-height", type=float, default=1.05, help="apex CoM height in units of r0")
+    sl.add_argument("--k-rel", type=float, default=10.7, help="relative leg stiffness k_rel")
+    sl.add_argument("--control-hz", type=float, default=200.0)
+    sl.add_argument("--bound", default="slip", help="bound drawn in the plot: slip or const")
+    sl.add_argument("--epsilon", type=float, default=None, help="bound size (default 0.75 slip, 2.0 const)")
+    sl.add_argument("--plot", type=Path, help="write the Fig.-3-style PNG here")
+    sl.add_argument("--json", action="store_true")
+    sl.set_defaults(func=cmd_slip)
+
+    r = sub.add_parser("report", help="figures and a Markdown page for an experiment folder")
+    r.add_argument("experiment", type=Path, help="folder with trials/*/ (from experiments/bolt.py or solo.py)")
+    r.add_argument("--steps", type=int, default=1000, help="length of the gait-analysis rollout per trial")
+    r.set_defaults(func=cmd_report)
+
     d = sub.add_parser("demo", help="the README's main job")
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     d.set_defaults(func=cmd_demo)
+
+    t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
+    t.add_argument("--robot", help="robot card name or path (default bolt)")
+    t.add_argument("--speed", type=float, help="target forward speed, m/s (default 1.05)")
+    t.add_argument("--bound", help="episode bound: slip (SLIP space-time bound) or the env's alternatives")
+    t.add_argument("--epsilon", type=float, help="bound scale (default: the env's for the bound)")
+    t.add_argument("--symmetry", help="none, loss, augment, equivariant or a '+'-combination (default none)")
+    t.add_argument("--steps", type=int, help="total env steps (default 1000000)")
+    t.add_argument("--seed", type=int, help="random seed (default 0)")
+    t.add_argument("--out", type=Path, help="new run folder")
+    t.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other SACConfig field, e.g. --set warmup_steps=1000 --set utd_ratio=2")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("eval", help="evaluate a trained policy (metrics, symmetry error, video)")
+    e.add_argument("run", type=Path, help="run folder (its policy.pt or latest checkpoint) or a .pt file")
+    e.add_argument("--episodes", type=int, default=5, help="deterministic episodes (default 5)")
+    e.add_argument("--video", type=Path, help="write a video of the first episode (.mp4 needs imageio-ffmpeg, else GIF)")
+    e.add_argument("--robot", help="evaluate on another robot (rejected unless the policy fits it)")
+    e.add_argument("--speed", type=float, help="evaluate at another target speed")
+    e.add_argument("--json", action="store_true", help="machine-readable output")
+    e.set_defaults(func=cmd_eval)
     return p
 
 

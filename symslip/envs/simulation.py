@@ -11,6 +11,7 @@ on the space-time bound long before that matters.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import sys
 import tempfile
@@ -22,16 +23,18 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from symslip.groups import RobotSymmetry, frame_partners
 from symslip.robots import Robot
 
 
+_libc = ctypes.CDLL(None)
+
+
 @contextmanager
 def _quiet_fd1():
-    """Silence C-level stdout (PyBullet prints ``argv[0]=`` on connect, which would spoil --json output)."""
+    """Silence C-level stdout (PyBullet prints its build time on import and ``argv[0]=`` on connect,
+    which would spoil --json output); C's buffer is flushed while still redirected."""
     sys.stdout.flush()
     saved = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -39,9 +42,15 @@ def _quiet_fd1():
         os.dup2(devnull, 1)
         yield
     finally:
+        _libc.fflush(None)
         os.dup2(saved, 1)
         os.close(devnull)
         os.close(saved)
+
+
+with _quiet_fd1():  # PyBullet prints its build time to C stdout on import (flushed at exit otherwise)
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
 
 
 def _client() -> BulletClient:
