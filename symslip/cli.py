@@ -92,10 +92,48 @@ def cmd_report(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    """The main job: both robots' derived symmetry."""
+    """The main job: symmetry of both robots, Bolt's SLIP reference, a short symmetric SAC run on
+    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video."""
+    import logging
+
+    import numpy as np
+
+    from symslip.analysis.evaluate import evaluate
+    from symslip.sac import SACConfig, train
+    from symslip.sac.checkpoint import latest_checkpoint
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
     for robot in ("bolt", "solo"):
         _print_symmetry(_symmetry_report(argparse.Namespace(robot=robot, urdf=None, tol=1e-3)))
         print()
+    cmd_slip(argparse.Namespace(robot="bolt", speed=1.05, apex_height=1.05, k_rel=10.7, control_hz=200.0,
+                                bound="slip", epsilon=None, plot=out / "slip_reference.png", json=False))
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
+    config = SACConfig(robot="bolt", speed=1.05, bound="slip", symmetry="equivariant", total_steps=args.steps,
+                       warmup_steps=min(1000, args.steps // 4), seed=0, checkpoint_interval=2000, log_interval=500)
+    run = out / "bolt_equivariant"
+    print(f"\ntraining equivariant SAC on Bolt at 1.05 m/s for {args.steps} steps -> {run}")
+    train(config, run, resume=latest_checkpoint(run) is not None)
+    print("evaluating the trained policy and a random one ...")
+    result = evaluate(run, episodes=5, video=out / "gait.gif")
+    (out / "eval.json").write_text(json.dumps(result, indent=2))
+    from symslip.sac.trainer import episode_seed, make_config_env
+
+    env, rng, lengths = make_config_env(config), np.random.default_rng(0), []
+    for k in range(5):
+        env.reset(seed=episode_seed(10_000, k))
+        done, t = False, 0
+        while not done:
+            *_, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+            done, t = term or trunc, t + 1
+        lengths.append(t)
+    env.close()
+    cot = result["cost_of_transport"]
+    print(f"  trained policy: episode length {result['episode_length']:.1f} steps (random policy "
+          f"{np.mean(lengths):.1f}), forward speed {result['forward_speed']:.2f} m/s, cost of transport "
+          f"{'n/a' if cot is None else f'{cot:.2f}'}, symmetry error {result['symmetry_error']:.1e}")
+    print(f"  reward curve {run / 'curves.png'}, gait video {result['video']}, SLIP reference {out / 'slip_reference.png'}")
     return 0
 
 
@@ -200,6 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the README's main job")
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
+    d.add_argument("--steps", type=int, default=8000, help="training steps (a few minutes on 2 cores)")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
