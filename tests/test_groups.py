@@ -169,3 +169,18 @@ def test_verification_residuals_small_for_accepted():
         for r in accepted:
             assert r.residual < 1e-3
             assert r.residuals["frames"] < 1e-12  # kinematics is exact; mass data carry CAD noise
+
+
+def test_other_floating_base_urdf_with_sensor_frames():
+    """ANYmal C (not a card): its IMU/adapter frames do not block the analysis; its real mass
+    asymmetries are reported as residuals and accepted only under a looser tolerance."""
+    from symslip.robots import example_robot_data_dir
+
+    urdf = example_robot_data_dir() / "anymal_c_simple_description/urdf/anymal.urdf"
+    robot = robot_from_urdf(urdf)
+    strict = analyse_robot(robot, tol=1e-3)
+    assert strict.group.order == 1
+    assert all("joint placements match" in r.reason and r.residual > 1e-3 for r in strict.rejected)
+    loose = analyse_robot(robot, tol=1e-2)
+    assert [r.name for r in loose.accepted] == ["sagittal"] and loose.group.order == 2
+    assert loose.accepted[0].residuals["frames"] < 1e-9

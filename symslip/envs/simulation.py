@@ -137,8 +137,8 @@ def _symmetrize_inertials(root: ET.Element, rs: RobotSymmetry) -> None:
         maps.append((frame_partners(model, rs.group.joint_map(g, rs.robot.n_joints)[0], R, tol=1e-6), R))
     name_of = {k: n for n, k in body.items()}
     for name, f in body.items():
-        if inertials[name] is None:
-            continue
+        if inertials[name] is None or any(partners[f] < 0 for partners, _ in maps):
+            continue  # massless or unmatched rigidly attached link: left as it is
         acc_m, acc_c, acc_I = 0.0, np.zeros(3), np.zeros((3, 3))
         for partners, R in maps:
             p = name_of[int(partners[f])]

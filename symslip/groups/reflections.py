@@ -46,15 +46,22 @@ class Rejection:
     residuals: dict[str, float] | None = None
 
 
-def _joint_axis(model: pin.Model, j: int) -> tuple[np.ndarray, bool]:
-    """Local axis of 1-DoF joint ``j`` and whether it is revolute (pinocchio RX..PZ, RUB*, *Unaligned)."""
-    kind = model.joints[j].shortname().removeprefix("JointModel")
-    if kind.endswith("Unaligned"):
-        axis = np.asarray(model.joints[j].extract().axis, dtype=float).ravel()
-        return axis / np.linalg.norm(axis), kind.startswith("Revolute")
-    if kind[:1] in ("R", "P") and kind[-1:] in ("X", "Y", "Z"):
-        return np.eye(3)["XYZ".index(kind[-1])], kind.startswith("R")
-    raise ValueError(f"joint {model.names[j]!r} of type {kind} is not a supported 1-DoF joint")
+def _joint_axes(model: pin.Model) -> dict[int, tuple[np.ndarray, bool]]:
+    """World axis at q = 0 of every 1-DoF joint and whether it is revolute, from its motion subspace
+    (the joint's own Jacobian column: angular part for revolute, linear part for prismatic)."""
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.computeJointJacobians(model, data, q)
+    out = {}
+    for j in range(2, model.njoints):
+        S = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL)[:, model.joints[j].idx_v]
+        lin, ang = S[:3], S[3:]
+        revolute = bool(np.linalg.norm(ang) > 1e-9)
+        if revolute and np.linalg.norm(lin) > 1e-9:
+            raise ValueError(f"joint {model.names[j]!r} is neither revolute nor prismatic")
+        axis = ang if revolute else lin
+        out[j] = (data.oMi[j].rotation @ axis / np.linalg.norm(axis), revolute)
+    return out
 
 
 def candidate_joint_map(model: pin.Model, R: np.ndarray, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -66,10 +73,7 @@ def candidate_joint_map(model: pin.Model, R: np.ndarray, tol: float = 1e-6) -> t
     pin.forwardKinematics(model, data, pin.neutral(model))
     joints = range(2, model.njoints)
     pos = {j: data.oMi[j].translation.copy() for j in joints}
-    axes = {}
-    for j in joints:
-        a, revolute = _joint_axis(model, j)
-        axes[j] = (data.oMi[j].rotation @ a, revolute)
+    axes = _joint_axes(model)
     det = np.linalg.det(R)
     n = model.njoints - 2
     perm, sign = np.empty(n, dtype=int), np.empty(n)
@@ -113,8 +117,20 @@ def mirror_state(model: pin.Model, R: np.ndarray, perm: np.ndarray, sign: np.nda
     return qm, vm
 
 
+def _rigidly_attached(model: pin.Model, f: int) -> bool:
+    """Whether frame f hangs from its joint's link through fixed joints (sensors, feet, adapters)."""
+    frame = model.frames[f]
+    return frame.type == pin.FrameType.FIXED_JOINT or (
+        frame.type == pin.FrameType.BODY and model.frames[frame.previousFrame].type == pin.FrameType.FIXED_JOINT)
+
+
 def frame_partners(model: pin.Model, perm: np.ndarray, R: np.ndarray, tol: float) -> np.ndarray:
-    """Partner of every frame: same-type frame on the partner joint with the mirrored zero placement."""
+    """Partner of every frame: same-type frame on the partner joint with the mirrored zero placement.
+
+    Joint frames and the links they move must have a partner (else ValueError). A rigidly
+    attached frame (sensor, adapter) without one gets −1: it carries no degree of freedom, and its
+    mass, merged into its link by pinocchio, is checked through the body inertias.
+    """
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     jmap = np.r_[0, 1, perm + 2]  # joint index -> partner joint index (universe, base fixed)
@@ -129,6 +145,9 @@ def frame_partners(model: pin.Model, perm: np.ndarray, R: np.ndarray, tol: float
             if d < best_d:
                 best, best_d = h, d
         if best < 0 or best_d > tol:
+            if _rigidly_attached(model, f):
+                out[f] = -1
+                continue
             raise ValueError(f"frame {frame.name!r} has no mirror image (nearest {best_d:.3g} m away)")
         out[f] = best
     return out
@@ -166,8 +185,9 @@ def verify(model: pin.Model, R: np.ndarray, perm: np.ndarray, sign: np.ndarray,
             pin.updateFramePlacements(model, dd)
             pin.centerOfMass(model, dd, qq, vv)
             pin.computeCentroidalMomentum(model, dd, qq, vv)
-        p = np.array([d.oMf[f].translation for f in range(len(model.frames))])
-        pm = np.array([dm.oMf[int(frames[f])].translation for f in range(len(model.frames))])
+        matched = [f for f in range(len(model.frames)) if frames[f] >= 0]
+        p = np.array([d.oMf[f].translation for f in matched])
+        pm = np.array([dm.oMf[int(frames[f])].translation for f in matched])
         res["frames"] = max(res["frames"], float(np.max(np.abs(p @ R.T - pm))) / size)
         for j in range(1, model.njoints):
             b = int(bodies[j])

@@ -185,7 +185,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
 def robot_from_urdf(urdf: str | Path, feet: tuple[str, ...] | None = None, r0: float = 0.3) -> Robot:
     """A minimal robot for any floating-base URDF (symmetry analysis needs no card).
 
-    Foot frames default to those whose name contains "foot"; none is fine for symmetry analysis
+    Foot frames default to the link (BODY) frames whose name contains "foot"; none is fine for symmetry analysis
     (the SLIP and environment layers need them).
     """
     path = Path(urdf)
@@ -193,7 +193,7 @@ def robot_from_urdf(urdf: str | Path, feet: tuple[str, ...] | None = None, r0: f
         raise RobotError(f"URDF not found: {path}")
     if feet is None:
         model = pin.buildModelFromUrdf(str(path.resolve()), pin.JointModelFreeFlyer())
-        feet = tuple(f.name for f in model.frames if "foot" in f.name.lower())
+        feet = tuple(f.name for f in model.frames if "foot" in f.name.lower() and f.type == pin.FrameType.BODY)
     card = {"name": path.stem, "urdf": str(path.resolve()), "feet": list(feet), "r0": r0,
             "n_stance_legs": max(1, len(feet) // 2)}
     return robot_from_card(card)
