@@ -80,10 +80,8 @@ class LocomotionEnv(gym.Env):
         self._tau_norm = float(np.linalg.norm(lim.torque))
         self._data = self.model.createData()
         self._step = 0
-        self._start_step = int(np.argmax(self.reference.state[: self._cycle_steps(), 2]))  # apex of cycle 0
-
-    def _cycle_steps(self) -> int:
-        return max(1, int(round(self.reference.gait.period / self.dt)))
+        cycle_steps = max(1, int(round(period / self.dt)))
+        self._start_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
 
     # ------------------------------------------------------------------ state and observation
     def _centroidal(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -25,7 +25,6 @@ import numpy as np
 import pinocchio as pin
 
 from symslip.groups import RobotSymmetry, frame_partners
-from symslip.robots import Robot
 
 
 _libc = ctypes.CDLL(None)
