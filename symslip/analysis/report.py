@@ -60,7 +60,7 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         dist = float(np.sign(config.speed) * (com[-1, 0] - com[0, 0]))
         props["cost_of_transport"] = cost_of_transport(np.asarray(power), u.dt, u.robot.mass, dist)
         period = u.reference.gait.period
-        if n > 2 * period / u.dt + 2:
+        if n >= period / u.dt + 20:  # at least 20 samples overlap at a lag of one SLIP period
             per = periodicity({"z": com[1:, 2], "xdot": com[1:, 3]}, u.dt, period)
             props.update({f"periodicity_{k}": v for k, v in per.items()})
             coord = limb_coordination(np.asarray(contacts), u.robot.feet)
@@ -152,7 +152,8 @@ def plot_cot(rows: dict, out: Path) -> Path:
         ax.scatter(np.full(len(cots), i), cots, color="k", s=12, zorder=3)
         if cots:
             ax.bar(i, np.mean(cots), alpha=0.5)
-    ax.set_xticks(range(len(variants)), [f"{v[1]:g} m/s\n{_label(v)}" for v in variants], fontsize=7)
+    ax.set_xticks(range(len(variants)), [f"{v[1]:g} m/s\n{_label(v).replace(', ', chr(10))}" for v in variants],
+                  fontsize=7)
     ax.set_ylabel("cost of transport")
     ax.set_yscale("log")
     ax.grid(alpha=0.3, axis="y")
@@ -235,6 +236,9 @@ def make_report(exp_dir: Path, steps: int = 1000) -> Path:
         cells = [f"{s[k]['mean']:.3g} ± {s[k]['std']:.2g}" if k in s else "–" for k in keys]
         gaits = ", ".join(sorted({p.get("gait", "–") for p in ps}))
         lines.append(f"| {v[1]:g} m/s {_label(v)} | {len(ps)} | " + " | ".join(cells) + f" | {gaits} |")
+    lines += ["", "–: not measurable — periodicity and limb coordination need an evaluation episode longer than "
+              "one SLIP period plus 20 control steps.", "",
+              "Per-seed values: `gait_properties.json`."]
     page = out / "README.md"
     page.write_text("\n".join(lines) + "\n")
     return page
