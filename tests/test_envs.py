@@ -120,10 +120,11 @@ def test_same_seed_same_rollout_and_independent_envs():
 def test_mdp_is_symmetric(robot):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
-    Tolerance: with group-averaged inertials and the direct (Dantzig) contact solver the simulator
-    mirrors to round-off, so float32 observations agree to 1e-5 and rewards to 1e-9 over 45
-    steps. (Much later, a discrete solver event may split a front/back-mirrored pair, which runs
-    in the opposite world direction; the MDP property is checked over the first 45 steps.)
+    Tolerance: with group-averaged inertials, sphere collisions and the direct (Dantzig) contact
+    solver the simulator mirrors to round-off, so float32 observations agree to 1e-5 and rewards
+    to 1e-9 over 45 steps. (Later in these wide-bound random rollouts the body falls onto the
+    ground on several redundant contacts, whose forces the contact LCP does not fix uniquely, and
+    mirrored Solo pairs may split; inside the SLIP bound the body never reaches the ground.)
     """
     speed, steps = SPEEDS[robot], 45
     # A wide bound (ε = 10) keeps random-action episodes alive long enough to compare the steps.

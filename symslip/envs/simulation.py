@@ -3,11 +3,11 @@
 The simulated URDF is made exactly symmetric: every link's inertial (mass, CoM, inertia) is
 replaced by its average over the robot's verified reflection group (the Reynolds projection),
 which changes the CAD data only at their noise level (~1e-5) but makes mirrored rollouts agree
-to the solver's round-off instead of drifting by 1e-4 per step. Collision geometry is replaced by primitives that are mirror-symmetric by construction — a sphere
-at every foot frame and a box for the base, centred on the base frame in the directions the
-robot's reflections act on — so that the simulated MDP inherits the verified symmetry of the
-kinematics and mass distribution. Legs and body otherwise pass through the ground; episodes end
-on the space-time bound long before that matters.
+to the solver's round-off instead of drifting by 1e-4 per step. Collision geometry is replaced by
+spheres, which are mirror-symmetric by construction and meet the ground in one analytic point: one
+at every foot frame, and eight at the corners of a box centred on the base frame that covers the
+base mesh (a box itself would get PyBullet's perturbed, direction-biased box–plane manifold). Legs
+otherwise pass through the ground; episodes end on the space-time bound long before that matters.
 """
 from __future__ import annotations
 
@@ -152,7 +152,7 @@ def _symmetrize_inertials(root: ET.Element, rs: RobotSymmetry) -> None:
 @lru_cache(maxsize=16)
 def simulation_urdf(rs: RobotSymmetry, foot_radius: float) -> Path:
     """Write (once per process) the simulation copy of the URDF: group-averaged inertials,
-    primitive collisions (foot spheres, base box) and absolute mesh paths."""
+    sphere collisions (feet, base-box corners) and absolute mesh paths."""
     robot = rs.robot
     urdf_path = robot.urdf_path
     tree = ET.parse(urdf_path)
@@ -166,15 +166,17 @@ def simulation_urdf(rs: RobotSymmetry, foot_radius: float) -> Path:
     for link in root.iter("link"):
         for col in link.findall("collision"):
             link.remove(col)
-        shape = None
+        spheres: list[tuple[np.ndarray, float]] = []
         if link.get("name") in robot.feet:
-            shape = ET.Element("sphere", radius=f"{foot_radius}")
+            spheres = [(np.zeros(3), foot_radius)]
         elif link is base[0]:
-            shape = ET.Element("box", size=" ".join(f"{2 * h}" for h in base_half))
-        if shape is not None:
+            r = 0.5 * min(base_half)
+            corner = np.asarray(base_half) - r
+            spheres = [(corner * np.array(s), r) for s in np.ndindex(2, 2, 2) for s in [2 * np.array(s) - 1]]
+        for centre, radius in spheres:
             col = ET.SubElement(link, "collision")
-            ET.SubElement(col, "origin", xyz="0 0 0", rpy="0 0 0")
-            ET.SubElement(ET.SubElement(col, "geometry"), shape.tag, shape.attrib)
+            ET.SubElement(col, "origin", xyz=" ".join(f"{v:.9g}" for v in centre), rpy="0 0 0")
+            ET.SubElement(ET.SubElement(col, "geometry"), "sphere", radius=f"{radius:.9g}")
     out = Path(tempfile.mkdtemp(prefix="symslip_")) / urdf_path.name
     tree.write(out)
     return out
