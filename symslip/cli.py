@@ -118,11 +118,12 @@ def cmd_demo(args) -> int:
     print("evaluating the trained policy and a random one ...")
     result = evaluate(run, episodes=5, video=out / "gait.gif")
     (out / "eval.json").write_text(json.dumps(result, indent=2))
+    from symslip.analysis.evaluate import EVAL_SEED
     from symslip.sac.trainer import episode_seed, make_config_env
 
     env, rng, lengths = make_config_env(config), np.random.default_rng(0), []
-    for k in range(5):
-        env.reset(seed=episode_seed(10_000, k))
+    for k in range(5):  # a random policy on the same evaluation starts
+        env.reset(seed=episode_seed(EVAL_SEED, k))
         done, t = False, 0
         while not done:
             *_, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))

@@ -206,18 +206,13 @@ def verify(model: pin.Model, R: np.ndarray, perm: np.ndarray, sign: np.ndarray,
 
 
 def _feet_perm(robot: Robot, perm: np.ndarray, R: np.ndarray) -> np.ndarray:
-    model = robot.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    ids = robot.foot_frame_ids
-    out = np.empty(len(ids), dtype=int)
-    for i, f in enumerate(ids):
-        target = R @ data.oMf[f].translation
-        dist = [np.linalg.norm(data.oMf[h].translation - target) for h in ids]
-        out[i] = int(np.argmin(dist))
-    if len(ids) and not np.array_equal(np.sort(out), np.arange(len(ids))):
+    """Permutation of the feet induced by the frame partners: (g·c)[out[i]] = c[i]."""
+    partners = frame_partners(robot.model, perm, R, tol=1e-6)
+    ids = list(robot.foot_frame_ids)
+    images = [int(partners[f]) for f in ids]
+    if any(h not in ids for h in images):
         raise ValueError("feet do not map onto feet")
-    return out
+    return np.array([ids.index(h) for h in images], dtype=int)
 
 
 def find_reflections(robot: Robot, tol: float = 1e-3, n_samples: int = 16
