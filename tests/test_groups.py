@@ -46,7 +46,8 @@ def test_expected_groups_and_bolt_generator():
     assert sag.perm.tolist() == [3, 4, 5, 0, 1, 2] and sag.sign.tolist() == [-1, 1, 1, -1, 1, 1]
     # Bolt's front/back candidate matches joint placements but not link geometry.
     (rej,) = bolt.rejected
-    assert rej.name == "transversal" and rej.residual > 1e-2 and "do not mirror" in rej.reason
+    assert rej.name == "transversal" and rej.residual > 5e-2 and "do not mirror" in rej.reason
+    assert rej.stage == "dynamic" and "link 'F" in rej.reason
     solo = analyse_robot(load_robot("solo"))
     assert solo.group.order == 4 and {r.name for r in solo.accepted} == {"sagittal", "transversal"}
 
@@ -172,15 +173,16 @@ def test_verification_residuals_small_for_accepted():
 
 
 def test_other_floating_base_urdf_with_sensor_frames():
-    """ANYmal C (not a card): its IMU/adapter frames do not block the analysis; its real mass
-    asymmetries are reported as residuals and accepted only under a looser tolerance."""
+    """ANYmal C (not a card): its IMU/adapter frames do not block the analysis; its CAD mass asymmetries
+    make both reflections approximate (kinematics exact), so strict mode leaves the trivial group."""
     from symslip.robots import example_robot_data_dir
 
     urdf = example_robot_data_dir() / "anymal_c_simple_description/urdf/anymal.urdf"
     robot = robot_from_urdf(urdf)
-    strict = analyse_robot(robot, tol=1e-3)
+    strict = analyse_robot(robot, strict=True)
     assert strict.group.order == 1
-    assert all("joint placements match" in r.reason and r.residual > 1e-3 for r in strict.rejected)
-    loose = analyse_robot(robot, tol=1e-2)
-    assert [r.name for r in loose.accepted] == ["sagittal"] and loose.group.order == 2
-    assert loose.accepted[0].residuals["frames"] < 1e-9
+    assert all(r.stage == "strict" and r.classification == "approximate" and r.residual > 1e-3 for r in strict.rejected)
+    default = analyse_robot(robot)
+    assert default.classification == {"sagittal": "approximate", "transversal": "approximate"}
+    assert default.group.order == 4
+    assert all(r.residuals["frames"] < 1e-9 and r.residuals["limits"] == 0 for r in default.accepted)

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
+import xml.etree.ElementTree as ET
+
 import numpy as np
 import pinocchio as pin
 import yaml
@@ -98,6 +100,39 @@ def _resolve_urdf(urdf: str, card_path: Path | None) -> Path:
     raise RobotError(f"URDF not found: {urdf!r} (looked in: {', '.join(str(c) for c in candidates)})")
 
 
+def _mesh_path(uri: str, urdf_dir: Path) -> Path | None:
+    """The file a URDF mesh URI names (``package://pkg/…`` found by walking up from the URDF's folder,
+    then in the installed example-robot-data's share folder)."""
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):].lstrip("/")
+        share = example_robot_data_dir().parent.parent
+        return next((p / rest for p in (urdf_dir, *urdf_dir.parents, share) if (p / rest).is_file()), None)
+    path = Path(uri[len("file://"):] if uri.startswith("file://") else uri)
+    path = path if path.is_absolute() else urdf_dir / path
+    return path if path.is_file() else None
+
+
+def check_urdf(path: Path) -> None:
+    """RobotError naming ``path`` unless it is a URDF of a floating-base robot whose meshes all exist."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotError(f"{path} is not a URDF file (not XML: {exc})") from exc
+    except OSError as exc:
+        raise RobotError(f"cannot read URDF {path}: {exc}") from exc
+    if root.tag != "robot":
+        raise RobotError(f"{path} is not a URDF file (its root element is <{root.tag}>, not <robot>)")
+    children = {c.get("link") for j in root.findall("joint") for c in j.findall("child")}
+    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
+    if "world" in roots:
+        raise RobotError(f"{path} has no floating base: its root link 'world' fixes it to the ground "
+                         "(symslip analyses floating-base robots)")
+    for mesh in root.iter("mesh"):
+        uri = mesh.get("filename", "")
+        if _mesh_path(uri, path.parent) is None:
+            raise RobotError(f"{path}: mesh file not found: {uri!r}")
+
+
 def _per_joint(value, n: int, what: str) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
@@ -112,6 +147,7 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         if key not in card:
             raise RobotError(f"robot card{where} lacks the required field {key!r}")
     urdf_path = _resolve_urdf(str(card["urdf"]), card_path)
+    check_urdf(urdf_path)
     try:
         model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
     except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
@@ -121,7 +157,9 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
     joint_names = tuple(model.names[j] for j in range(2, model.njoints))
     for j in range(2, model.njoints):
         if model.joints[j].nq != 1:
-            raise RobotError(f"{urdf_path}: joint {model.names[j]!r} is not 1-DoF; only revolute/prismatic joints are supported")
+            kind = "continuous (an unbounded revolute joint)" if model.joints[j].nv == 1 else "not 1-DoF"
+            raise RobotError(f"{urdf_path}: joint {model.names[j]!r} is {kind}; only revolute and prismatic "
+                             "joints with limits are supported")
     feet = tuple(card["feet"])
     for f in feet:
         if not model.existFrame(f):
@@ -185,15 +223,20 @@ def load_robot(name_or_path: str | Path) -> Robot:
 def robot_from_urdf(urdf: str | Path, feet: tuple[str, ...] | None = None, r0: float = 0.3) -> Robot:
     """A minimal robot for any floating-base URDF (symmetry analysis needs no card).
 
-    Foot frames default to the link (BODY) frames whose name contains "foot"; none is fine for symmetry analysis
-    (the SLIP and environment layers need them).
+    Foot frames default to the link (BODY) frames whose name contains "foot" (but not "imu" or "sensor");
+    none is fine for symmetry analysis (the SLIP and environment layers need them).
     """
     path = Path(urdf)
     if not path.is_file():
         raise RobotError(f"URDF not found: {path}")
     if feet is None:
-        model = pin.buildModelFromUrdf(str(path.resolve()), pin.JointModelFreeFlyer())
-        feet = tuple(f.name for f in model.frames if "foot" in f.name.lower() and f.type == pin.FrameType.BODY)
+        check_urdf(path)
+        try:
+            model = pin.buildModelFromUrdf(str(path.resolve()), pin.JointModelFreeFlyer())
+        except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
+            raise RobotError(f"pinocchio cannot parse URDF {path}: {exc}") from exc
+        feet = tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY and "foot" in f.name.lower()
+                     and not any(w in f.name.lower() for w in ("imu", "sensor")))
     card = {"name": path.stem, "urdf": str(path.resolve()), "feet": list(feet), "r0": r0,
             "n_stance_legs": max(1, len(feet) // 2)}
     return robot_from_card(card)
