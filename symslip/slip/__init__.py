@@ -3,6 +3,7 @@
 Depends only on scalar robot parameters (SlipParams), nothing else of symslip.
 """
 
+from .feasibility import FeasibleGait, ForceProfile, feasible_gait, feasible_reference_params, force_profile
 from .bound import DIMS, BoundCheck, ConstBound, SlipBound, make_bound
 from .gait import DEFAULT_APEX_HEIGHT, NoGaitError, SlipGait, gait_speed_range, gait_summary, periodic_gait
 from .model import SlipParams
@@ -18,6 +19,8 @@ __all__ = [
     "DEFAULT_APEX_HEIGHT",
     "DEFAULT_HORIZON_S",
     "DIMS",
+    "FeasibleGait",
+    "ForceProfile",
     "BoundCheck",
     "ConstBound",
     "NoGaitError",
@@ -26,6 +29,9 @@ __all__ = [
     "SlipParams",
     "SlipReference",
     "clear_reference_cache",
+    "feasible_gait",
+    "feasible_reference_params",
+    "force_profile",
     "gait_speed_range",
     "gait_summary",
     "make_bound",
