@@ -61,17 +61,26 @@ def cmd_symmetry(args) -> int:
 def cmd_slip(args) -> int:
     """Reference SLIP gait of a robot at a speed: figures (JSON) and the Fig. 3 plot."""
     from symslip.robots import load_robot
-    from symslip.slip import SlipParams, gait_summary, make_bound, periodic_gait, reference
+    from symslip.robots.capacity import leg_capacity
+    from symslip.slip import SlipParams, feasible_gait, force_profile, gait_summary, make_bound, periodic_gait, reference
 
     robot = load_robot(args.robot)
+    capacity = leg_capacity(robot)
     params = SlipParams(mass=robot.mass, r0=robot.r0, n_stance_legs=robot.n_stance_legs, k_rel=args.k_rel)
-    gait = periodic_gait(params, args.speed, apex_height=args.apex_height)
-    summary = {"robot": robot.name, "speed": args.speed, **gait_summary(gait)}
+    if getattr(args, "feasible", False):  # the family member the legs can best push (k_rel, apex searched)
+        gait = feasible_gait(params, args.speed, capacity).gait
+        params, apex_height = gait.params, gait.apex_height_rel
+    else:
+        apex_height = args.apex_height
+        gait = periodic_gait(params, args.speed, apex_height=apex_height)
+    summary = {"robot": robot.name, "speed": args.speed, "reference": "feasible" if getattr(args, "feasible", False)
+               else "paper", "k_rel": params.k_rel, "apex_height_rel": apex_height, **gait_summary(gait),
+               **force_profile(gait, capacity).summary(capacity.weight)}
     if args.plot:
         from symslip.analysis.slip_plot import plot_reference
 
         ref = reference(params, args.speed, 1.0 / args.control_hz, horizon_s=4 * gait.period,
-                        apex_height=args.apex_height)
+                        apex_height=apex_height)
         summary["plot"] = str(plot_reference(ref, make_bound(args.bound, ref, args.epsilon), args.plot))
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -230,6 +239,9 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--epsilon", type=float, default=None, help="bound size (default 0.75 slip, 2.0 const)")
     sl.add_argument("--plot", type=Path, help="write the Fig.-3-style PNG here")
     sl.add_argument("--json", action="store_true")
+    sl.add_argument("--feasible", action="store_true",
+                    help="show the orbit-family member (k_rel, apex height searched) with the smallest worst ratio of "
+                         "leg force demanded to the leg's torque-limited capacity, instead of the paper's reference")
     sl.set_defaults(func=cmd_slip)
 
     r = sub.add_parser("report", help="figures and a Markdown page for an experiment folder")
