@@ -12,7 +12,8 @@ def _symmetry_report(args) -> dict:
     from symslip.robots import load_robot, robot_from_urdf
 
     robot = robot_from_urdf(args.urdf) if args.urdf else load_robot(args.robot)
-    rs = analyse_robot(robot, tol=args.tol)
+    strict, dynamic_tol = getattr(args, "strict", False), getattr(args, "dynamic_tol", 0.05)
+    rs = analyse_robot(robot, tol=args.tol, dynamic_tol=dynamic_tol, strict=strict)
     return {
         "robot": robot.name,
         "urdf": str(robot.urdf_path),
@@ -22,10 +23,15 @@ def _symmetry_report(args) -> dict:
         "joint_names": list(robot.joint_names),
         "feet": list(robot.feet),
         "tolerance": args.tol,
-        "generators": {r.name: {"perm": r.perm.tolist(), "sign": r.sign.astype(int).tolist(),
-                                "feet_perm": r.feet_perm.tolist(), "residual": r.residual,
-                                "residuals": r.residuals} for r in rs.accepted},
-        "rejected": {r.name: {"reason": r.reason, "residual": r.residual, "residuals": r.residuals}
+        "dynamic_tolerance": dynamic_tol,
+        "strict": strict,
+        "classification": rs.classification,
+        "generators": {r.name: {"classification": r.classification, "perm": r.perm.tolist(),
+                                "sign": r.sign.astype(int).tolist(), "feet_perm": r.feet_perm.tolist(),
+                                "residual": r.residual, "worst": r.worst, "residuals": r.residuals,
+                                "where": r.where} for r in rs.accepted},
+        "rejected": {r.name: {"classification": r.classification, "stage": r.stage, "reason": r.reason,
+                              "residual": r.residual, "residuals": r.residuals, "where": r.where}
                      for r in rs.rejected},
         "observation": rs.locomotion_layout().describe(),
     }
@@ -35,14 +41,18 @@ def _print_symmetry(rep: dict) -> None:
     print(f"{rep['robot']}: symmetry group {rep['group']} (order {rep['order']}), URDF {rep['urdf']}")
     names = rep["joint_names"]
     for name, gen in rep["generators"].items():
-        print(f"\n  {name} reflection (verified, max relative residual {gen['residual']:.2e})")
+        kind = ("exact: kinematics, limits and inertials mirror" if gen["classification"] == "exact" else
+                "approximate: kinematics and limits mirror exactly, inertials within "
+                f"{rep['dynamic_tolerance']:g} (the simulation averages them over the group)")
+        print(f"\n  {name} reflection, {kind}; largest dynamic residual {gen['worst']}")
         for i, j in enumerate(names):
             s = "+" if gen["sign"][i] > 0 else "-"
             print(f"    {j:>10} -> {s}{names[gen['perm'][i]]}")
         if rep["feet"]:
             print("    feet: " + ", ".join(f"{f}->{rep['feet'][gen['feet_perm'][i]]}" for i, f in enumerate(rep["feet"])))
     for name, rej in rep["rejected"].items():
-        print(f"\n  {name} reflection rejected: {rej['reason']}")
+        label = "left out (strict mode)" if rej["stage"] == "strict" else "rejected"
+        print(f"\n  {name} reflection {label}: {rej['reason']}")
     if not rep["generators"]:
         print("\n  no reflection symmetry verified: the group is trivial")
     print("\n  observation layout: " + ", ".join(f"{f['field']}[{f['slice'][0]}:{f['slice'][1]}]:{f['rep']}"
@@ -50,6 +60,25 @@ def _print_symmetry(rep: dict) -> None:
 
 
 def cmd_symmetry(args) -> int:
+    from symslip.groups import analyse_robot
+    from symslip.groups.morphosymm import check_morphosymm, morphosymm_yaml, read_morphosymm
+    from symslip.robots import load_robot, robot_from_urdf
+
+    if args.morphosymm is not None or args.check_morphosymm is not None:
+        robot = robot_from_urdf(args.urdf) if args.urdf else load_robot(args.robot)
+        rs = analyse_robot(robot, tol=args.tol, dynamic_tol=args.dynamic_tol, strict=args.strict)
+        if args.check_morphosymm is not None:
+            check = check_morphosymm(rs, read_morphosymm(args.check_morphosymm))
+            print(f"{robot.name} vs MorphoSymm config {args.check_morphosymm}: "
+                  f"{'agrees' if check.agrees else 'DISAGREES'}\n{check}")
+            return 0 if check.agrees else 1
+        text = morphosymm_yaml(rs)
+        if args.morphosymm == "-":
+            print(text, end="")
+        else:
+            Path(args.morphosymm).write_text(text)
+            print(f"MorphoSymm config of {robot.name} ({rs.group.order} elements) -> {args.morphosymm}")
+        return 0
     rep = _symmetry_report(args)
     if args.json:
         print(json.dumps(rep, indent=2))
@@ -225,8 +254,16 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("symmetry", help="derive and verify a robot's reflection symmetry group")
     s.add_argument("robot", nargs="?", help="robot card name or card path (e.g. bolt, solo)")
     s.add_argument("--urdf", type=Path, help="analyse any floating-base URDF instead of a card")
-    s.add_argument("--tol", type=float, default=1e-3, help="acceptance tolerance on relative residuals")
+    s.add_argument("--tol", type=float, default=1e-3,
+                   help="dynamic residuals up to this make a reflection exact (default 1e-3)")
+    s.add_argument("--dynamic-tol", type=float, default=0.05,
+                   help="dynamic residuals up to this make a kinematically exact reflection approximate (default 0.05)")
+    s.add_argument("--strict", action="store_true", help="build the group from exact reflections only")
     s.add_argument("--json", action="store_true", help="machine-readable output")
+    s.add_argument("--morphosymm", nargs="?", const="-", metavar="FILE",
+                   help="write the group as a MorphoSymm robot config (to FILE, default stdout)")
+    s.add_argument("--check-morphosymm", type=Path, metavar="CONFIG",
+                   help="check a MorphoSymm robot config (YAML) against the URDF; exit 1 if they disagree")
     s.set_defaults(func=cmd_symmetry)
 
     sl = sub.add_parser("slip", help="periodic SLIP reference gait of a robot at a target speed")

@@ -1,15 +1,9 @@
 """gymnasium + PyBullet locomotion environments bounded by a SLIP reference, carrying their symmetry."""
-import gymnasium as gym
-
 from symslip.envs.locomotion import LocomotionEnv
 from symslip.envs.simulation import SimConfig, Simulation
+from symslip.registration import ENV_IDS, register_envs
 
-ENV_IDS = {"bolt": "symslip/Bolt-v0", "solo": "symslip/Solo-v0"}
-
-for _robot, _id in ENV_IDS.items():
-    if _id not in gym.registry:
-        gym.register(_id, entry_point="symslip.envs.locomotion:LocomotionEnv",
-                     kwargs={"robot": _robot, "speed": {"bolt": 1.05, "solo": 0.60}[_robot]})
+register_envs()  # also done by `import symslip`; kept for code importing symslip.envs directly
 
 
 def make_env(robot: str = "bolt", speed: float = 1.05, bound: str = "slip", epsilon: float | None = None,
