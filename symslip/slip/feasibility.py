@@ -46,7 +46,7 @@ K_REL_RANGE = (5.0, 30.0)
 APEX_RANGE = (0.85, 1.15)  # units of r0
 _N_SAMPLES = 401
 _GRID = (5, 7)  # k_rel (geometric), apex height (linear) points of the coarse grid
-_REFINE_STEPS = 3  # halvings of the local compass search
+_REFINE_STEPS = 4  # halvings of the local compass search
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,7 +241,7 @@ def feasible_gait(
 
     ``params`` gives mass, r0, n_stance_legs and g (its k_rel is searched over ``k_rel_range``);
     ``capacity`` the per-leg force capacity (must be hashable: results are cached per callable).
-    A coarse grid (5 k_rel × 7 apex heights) and a local compass search refine it (3 halvings).
+    A coarse grid (5 k_rel × 7 apex heights) and a local compass search refine it (4 halvings).
     Raises NoGaitError when no member passes the checks (see the module docstring).
     """
     if not isinstance(params, SlipParams):
