@@ -116,8 +116,11 @@ def test_same_seed_same_rollout_and_independent_envs():
     a.close(), b.close()
 
 
-@pytest.mark.parametrize("robot", ["bolt", "solo"])
-def test_mdp_is_symmetric(robot):
+LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
+
+
+@pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON)])
+def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
     Tolerance: with group-averaged inertials, sphere collisions and the direct (Dantzig) contact
@@ -128,13 +131,13 @@ def test_mdp_is_symmetric(robot):
     """
     speed, steps = SPEEDS[robot], 45
     # A wide bound (ε = 10) keeps random-action episodes alive long enough to compare the steps.
-    base = make_env(robot, speed=speed, epsilon=10.0)
+    base = make_env(robot, speed=speed, epsilon=10.0, **levers)
     sym = base.unwrapped.symmetry
     actions = np.random.default_rng(0).uniform(-0.3, 0.3, (steps, base.action_space.shape[0]))
     ref = rollout(base, actions, seed=11)
     assert len(ref["rew"]) == steps, "the reference rollout should not terminate"
     for k, g in enumerate(sym.elements):
-        mirrored = make_env(robot, speed=-speed if sym.flips_forward(g) else speed, epsilon=10.0)
+        mirrored = make_env(robot, speed=-speed if sym.flips_forward(g) else speed, epsilon=10.0, **levers)
         mir = rollout(mirrored, [sym.mirror_action(a, g) for a in actions], seed=11, options={"mirror": g})
         assert len(mir["obs"]) == len(ref["obs"])
         err = np.abs(mir["obs"] - sym.mirror_obs(ref["obs"], g)).max()
@@ -176,3 +179,61 @@ def test_render_rgb_array():
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
     env.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_joint_velocity_field_and_pd_targets(robot):
+    """q̇ is a typed field holding q̇/q̇_max; the PD posture is group-invariant, so a mirrored PD action
+    is the mirrored joint target (the action representation maps targets as it maps torques)."""
+    env = make_env(robot, speed=SPEEDS[robot], action="pd", observation="joint_velocity")
+    u = env.unwrapped
+    sym, card = u.symmetry, u.robot
+    assert sym.obs_layout.fields[-1].name == "qdot"
+    obs, _ = env.reset(seed=2)
+    obs, *_ = env.step(np.full(env.action_space.shape, 0.3))
+    q, v = u.sim.get_state()
+    assert np.allclose(sym.obs_layout.split(obs)["qdot"], v[6:] / card.limits.velocity, atol=1e-6)
+    a = np.random.default_rng(1).uniform(-1, 1, card.n_joints)
+    for g in sym.elements:
+        J = sym.action_matrix(g)
+        assert np.allclose(J @ card.nominal_posture, card.nominal_posture)
+        target = card.nominal_posture + card.pd.action_scale * a
+        assert np.allclose(card.nominal_posture + card.pd.action_scale * (J @ a), J @ target)
+    env.close()
+
+
+def test_pd_torques_track_the_target_and_respect_limits():
+    env = make_env("bolt", action="pd", epsilon=20.0)
+    u = env.unwrapped
+    env.reset(seed=0)
+    *_, info = env.step(np.ones(6))
+    assert np.all(np.abs(info["torque"]) <= u.robot.limits.torque + 1e-12)
+    assert np.all(info["torque"] > 0)  # targets far above the posture: every joint pushes up, saturated
+    for _ in range(40):  # holding a target, the PD loop settles near it (gravity and contacts aside)
+        *_, info = env.step(np.full(6, 0.2))
+    q, _ = u.sim.get_state()
+    assert np.abs(q[7:] - (u.robot.nominal_posture + 0.2)).max() < 0.15
+    env.close()
+
+
+def test_flight_starts_lie_in_flight_with_the_feet_clear():
+    env = make_env("bolt", start="flight")
+    u = env.unwrapped
+    assert len(u._start_steps) > 5 and np.all(u.reference.phase[u._start_steps] < np.pi)
+    starts = set()
+    for seed in range(12):
+        obs, info = env.reset(seed=seed)
+        starts.add(u._start_step)
+        assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
+        assert u.sim.contacts().sum() == 0
+    assert len(starts) > 3
+    env.close()
+
+
+def test_unknown_lever_and_missing_pd_gains_are_named():
+    with pytest.raises(ValueError, match="unknown action 'velocity'; valid: 'torque', 'pd'"):
+        make_env("bolt", action="velocity")
+    with pytest.raises(ValueError, match="observation"):
+        make_env("bolt", observation="vision")
+    with pytest.raises(ValueError, match="no field 'pd'"):
+        make_env("solo12", speed=0.6, action="pd")

@@ -2,9 +2,15 @@
 
 Observation (typed by :meth:`RobotSymmetry.locomotion_layout`):
 ``[h_G (base frame), z_G, R_B (6D), q, cos φ, sin φ, ẋ_des − ẋ_G, foot contacts]``, with
-h_G = A_G(q) q̇ from pinocchio's centroidal momentum matrix. Action a ∈ [−1, 1]^n scales the
-torque limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival inside the space-time bound and
-r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped at 0).
+h_G = A_G(q) q̇ from pinocchio's centroidal momentum matrix; ``observation="joint_velocity"``
+appends q̇ / q̇_max (a field with the joints' representation, so mirroring stays derived).
+Action a ∈ [−1, 1]^n: ``action="torque"`` (paper) scales the torque limits; ``action="pd"`` sets
+joint targets q* = posture + s·a tracked by the card's PD gains at the physics rate, torques
+still clipped at the limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival inside the
+space-time bound and r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped
+at 0; τ the mean torque applied over the control step). Episodes start at the reference apex
+(``start="apex"``, paper) or at a uniformly drawn flight step of the first cycle where the
+nominal posture's feet clear the ground (``start="flight"``).
 """
 from __future__ import annotations
 
@@ -15,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from symslip.envs.simulation import SimConfig, Simulation
-from symslip.groups import analyse_robot, mirror_state
+from symslip.groups import Field, Symmetry, analyse_robot, mirror_state
 from symslip.robots import Robot, load_robot
 from symslip.slip import SlipParams, make_bound, periodic_gait, reference
 
@@ -32,6 +38,19 @@ class LocomotionConfig:
     max_episode_steps: int = 1000
     reset_noise: float = 0.02  # uniform joint-position noise [rad] and velocity noise [rad/s] / 10
     k_rel: float = 10.7
+    action: str = "torque"
+    observation: str = "paper"
+    start: str = "apex"
+
+
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity"), "start": ("apex", "flight")}
+"""Valid values of the env's learning levers; the first is the paper's."""
+
+
+def _check_lever(name: str, value: str) -> str:
+    if value not in LEVERS[name]:
+        raise ValueError(f"unknown {name} {value!r}; valid: {', '.join(map(repr, LEVERS[name]))}")
+    return value
 
 
 class LocomotionEnv(gym.Env):
@@ -42,6 +61,7 @@ class LocomotionEnv(gym.Env):
     def __init__(self, robot: str | Robot = "bolt", speed: float = 1.05, bound: str = "slip",
                  epsilon: float | None = None, control_hz: float = 200.0, substeps: int = 5,
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
+                 action: str = "torque", observation: str = "paper", start: str = "apex",
                  render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
@@ -50,8 +70,14 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if max_episode_steps < 1 or substeps < 1 or control_hz <= 0:
             raise ValueError("max_episode_steps and substeps must be >= 1 and control_hz > 0")
+        for name, value in (("action", action), ("observation", observation), ("start", start)):
+            _check_lever(name, value)
+        if action == "pd" and self.robot.pd is None:
+            raise ValueError(f"action 'pd' needs PD gains: robot card {self.robot.card_path or self.robot.name} "
+                             f"has no field 'pd' (pd: {{kp, kd, action_scale}})")
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
-                                       int(max_episode_steps), float(reset_noise), float(k_rel))
+                                       int(max_episode_steps), float(reset_noise), float(k_rel),
+                                       action, observation, start)
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -64,6 +90,10 @@ class LocomotionEnv(gym.Env):
         self.bound = make_bound(bound, self.reference, epsilon)
         rs = analyse_robot(self.robot)
         self.symmetry = rs.symmetry()
+        if observation == "joint_velocity":
+            layout = self.symmetry.obs_layout
+            layout = type(layout)(layout.group, [*layout.fields, Field("qdot", rs.parts.joints)], layout.name)
+            self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
         self.layout = self.symmetry.obs_layout
         self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
@@ -81,7 +111,28 @@ class LocomotionEnv(gym.Env):
         self._data = self.model.createData()
         self._step = 0
         cycle_steps = max(1, int(round(period / self.dt)))
-        self._start_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
+        self._apex_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
+        self._start_step = self._apex_step
+        self._start_steps = self._flight_starts(cycle_steps) if start == "flight" else np.array([self._apex_step])
+        self._qd_scale = 1.0 / lim.velocity
+
+    def _flight_starts(self, cycle_steps: int) -> np.ndarray:
+        """Flight steps of cycle 0 (φ < π) where the nominal posture with the CoM on the reference
+        keeps every foot above the ground."""
+        steps = [k for k in range(cycle_steps) if self.reference.phase[k] < np.pi
+                 and self.sim.foot_clearance(self._posed(self.robot.neutral_q(), self.reference.state[k])) > 0.0]
+        return np.array(steps if steps else [self._apex_step])
+
+    def _posed(self, q: np.ndarray, s_S: np.ndarray) -> np.ndarray:
+        """``q`` with the base translated so that the CoM sits at s_S[:3]."""
+        pin.centerOfMass(self.model, self._data, q)
+        q = q.copy()
+        q[:3] += s_S[:3] - self._data.com[0]
+        return q
+
+    def set_epsilon(self, epsilon: float) -> None:
+        """Rescale the bound (e.g. a curriculum); takes effect at the next check."""
+        self.bound = make_bound(self.config.bound, self.reference, epsilon)
 
     # ------------------------------------------------------------------ state and observation
     def _centroidal(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -96,8 +147,11 @@ class LocomotionEnv(gym.Env):
     def _observe(self, q: np.ndarray, v: np.ndarray, contacts: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
         s_G, h_B, R = self._centroidal(q, v)
         phi = self.reference.phase[step]
-        obs = np.concatenate([h_B, s_G[2:3], R[:, :2].T.ravel(), q[7:], [np.cos(phi), np.sin(phi)],
-                              [self.config.speed - s_G[3]], contacts])
+        parts = [h_B, s_G[2:3], R[:, :2].T.ravel(), q[7:], [np.cos(phi), np.sin(phi)],
+                 [self.config.speed - s_G[3]], contacts]
+        if self.config.observation == "joint_velocity":
+            parts.append(v[6:] * self._qd_scale)
+        obs = np.concatenate(parts)
         return obs.astype(np.float32), s_G
 
     # ------------------------------------------------------------------ gymnasium API
@@ -110,8 +164,7 @@ class LocomotionEnv(gym.Env):
         q[7:] += rng.uniform(-noise, noise, robot.n_joints)
         v = np.zeros(model.nv)
         v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0
-        pin.centerOfMass(model, self._data, q)
-        q[:3] += s_S[:3] - self._data.com[0]
+        q = self._posed(q, s_S)
         # Base velocity such that the CoM velocity equals the reference's (joint motion included).
         pin.computeCentroidalMomentum(model, self._data, q, v)
         v[:3] += s_S[3:] - self._data.hg.linear / self._mass
@@ -123,6 +176,8 @@ class LocomotionEnv(gym.Env):
         (for the transversal reflection: the env at −speed)."""
         super().reset(seed=seed)
         g = (options or {}).get("mirror")
+        if len(self._start_steps) > 1:
+            self._start_step = int(self._start_steps[self.np_random.integers(len(self._start_steps))])
         if g is None:
             q, v = self.initial_state(self.np_random)
         else:
@@ -142,8 +197,14 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
-        tau = np.clip(a, -1.0, 1.0) * self._tau_max
-        self.sim.step(tau, self.config.substeps)
+        a = np.clip(a, -1.0, 1.0)
+        if self.config.action == "pd":
+            pd = self.robot.pd
+            target = self.robot.nominal_posture + pd.action_scale * a
+            tau = self.sim.step_pd(target, pd.kp, pd.kd, self._tau_max, self.config.substeps)
+        else:
+            tau = a * self._tau_max
+            self.sim.step(tau, self.config.substeps)
         self._step += 1
         q, v = self.sim.get_state()
         obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)

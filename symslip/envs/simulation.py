@@ -225,8 +225,15 @@ class Simulation:
         self._inertial_inv = c.invertTransform(*self._inertial)
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Set the full state from pinocchio (q, v): free-flyer with local base twist."""
+        """Set the full state from pinocchio (q, v): free-flyer with local base twist.
+
+        Bullet keeps contact manifolds across a teleport, so the body is first lifted far off the
+        ground and collision detection run (which drops the old manifold), then placed and collision
+        detection run again: contacts are those of the new state, as in a freshly built simulation,
+        whatever the previous episode left behind."""
         c = self.client
+        c.resetBasePositionAndOrientation(self.body, [0.0, 0.0, 1e3], [0.0, 0.0, 0.0, 1.0])
+        c.performCollisionDetection()
         R = np.asarray(c.getMatrixFromQuaternion(q[3:7])).reshape(3, 3)
         pos, orn = c.multiplyTransforms(q[:3].tolist(), q[3:7].tolist(), *self._inertial)
         lin_origin, omega = R @ v[:3], R @ v[3:6]
@@ -235,6 +242,7 @@ class Simulation:
         c.resetBaseVelocity(self.body, lin.tolist(), omega.tolist())
         for k, j in enumerate(self.joints):
             c.resetJointState(self.body, j, float(q[7 + k]), float(v[6 + k]))
+        c.performCollisionDetection()
 
     def get_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio (q, v) of the current PyBullet state."""
@@ -255,6 +263,29 @@ class Simulation:
         for _ in range(substeps):
             c.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL, forces=torque.tolist())
             c.stepSimulation()
+
+    def step_pd(self, target: np.ndarray, kp: np.ndarray, kd: np.ndarray, tau_max: np.ndarray,
+                substeps: int) -> np.ndarray:
+        """Joint PD tracking of ``target`` evaluated at the physics rate: before every substep
+        τ = clip(kp (q* − q) − kd q̇, ±τ_max) is applied as a torque. Returns the mean applied τ."""
+        c = self.client
+        total = np.zeros(len(self.joints))
+        for _ in range(substeps):
+            js = c.getJointStates(self.body, self.joints)
+            q = np.fromiter((s[0] for s in js), float, len(js))
+            qd = np.fromiter((s[1] for s in js), float, len(js))
+            tau = np.clip(kp * (target - q) - kd * qd, -tau_max, tau_max)
+            c.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL, forces=tau.tolist())
+            c.stepSimulation()
+            total += tau
+        return total / substeps
+
+    def foot_clearance(self, q: np.ndarray) -> float:
+        """Lowest foot-sphere height above the ground at configuration ``q`` (pinocchio FK)."""
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q)
+        z = [data.oMf[self.model.getFrameId(f)].translation[2] for f in self.robot.feet]
+        return float(min(z)) - self.config.foot_radius
 
     def contacts(self) -> np.ndarray:
         """1.0 for each foot touching the ground."""

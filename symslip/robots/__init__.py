@@ -1,6 +1,7 @@
 """Robot cards and URDF loading (knows nothing of learning)."""
 from symslip.robots.robot import (
     Limits,
+    PDGains,
     Robot,
     RobotError,
     example_robot_data_dir,
@@ -10,5 +11,5 @@ from symslip.robots.robot import (
     robot_from_urdf,
 )
 
-__all__ = ["Limits", "Robot", "RobotError", "example_robot_data_dir", "known_robots", "load_robot",
+__all__ = ["Limits", "PDGains", "Robot", "RobotError", "example_robot_data_dir", "known_robots", "load_robot",
            "robot_from_card", "robot_from_urdf"]

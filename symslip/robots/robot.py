@@ -53,6 +53,16 @@ class Limits:
     torque: np.ndarray
 
 
+@dataclass(frozen=True)
+class PDGains:
+    """Joint PD gains of the card's ``pd`` field: τ = kp (q* − q) − kd q̇ with the action a ∈ [−1, 1]^n
+    setting q* = nominal posture + action_scale · a (per joint)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    action_scale: np.ndarray
+
+
 @dataclass(frozen=True, eq=False)
 class Robot:
     """Static robot description (pinocchio *model*; simulation state lives elsewhere)."""
@@ -68,6 +78,7 @@ class Robot:
     nominal_posture: np.ndarray
     speeds: tuple[float, ...]
     card_path: Path | None = None
+    pd: PDGains | None = None
     mass: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -182,6 +193,13 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
     n_stance = int(card["n_stance_legs"])
     if not 1 <= n_stance <= max(1, len(feet)):
         raise RobotError(f"n_stance_legs{where} must be in 1..{max(1, len(feet))}, got {n_stance}")
+    pd = None
+    if "pd" in card:
+        gains = card["pd"] or {}
+        absent = [k for k in ("kp", "kd", "action_scale") if k not in gains]
+        if absent:
+            raise RobotError(f"robot card field 'pd'{where} lacks {absent} (pd: {{kp, kd, action_scale}})")
+        pd = PDGains(*(_per_joint(gains[k], n, f"pd.{k}") for k in ("kp", "kd", "action_scale")))
     return Robot(
         name=str(card["name"]),
         urdf_path=urdf_path,
@@ -194,6 +212,7 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         nominal_posture=nominal,
         speeds=tuple(float(s) for s in card.get("speeds", ())),
         card_path=card_path,
+        pd=pd,
     )
 
 

@@ -8,6 +8,10 @@ limits:
   position: 3.141592653589793 # |q| [rad]
   velocity: 12.566370614359172 # |qdot| [rad/s] (4 pi)
   torque: 2.7                 # |tau| [N m]
+pd:                           # joint PD targets (action "pd"): q* = posture + action_scale * a
+  kp: 6.0                     # [N m / rad]
+  kd: 0.2                     # [N m s / rad]
+  action_scale: 1.0           # [rad] target offset at |a| = 1
 nominal_posture:              # joint angles [rad], URDF order; feet clear the ground at the SLIP apex
   FL_HAA: 0.0
   FL_HFE: 0.5

@@ -8,6 +8,10 @@ limits:
   position: 3.141592653589793
   velocity: 12.566370614359172
   torque: 2.7
+pd:                           # joint PD targets (action "pd"): q* = posture + action_scale * a
+  kp: 6.0                     # [N m / rad]
+  kd: 0.2                     # [N m s / rad]
+  action_scale: 1.0           # [rad] target offset at |a| = 1
 nominal_posture:
   FL_HFE: 0.7
   FL_KFE: -1.4
