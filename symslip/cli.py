@@ -198,18 +198,24 @@ def cmd_train(args) -> int:
     """Train symmetric SAC (or continue a run with --resume DIR)."""
     import logging
 
-    from symslip.sac import SACConfig, TrainingDiverged, latest_checkpoint, load_run_config, train
+    import torch
+
+    from symslip.analysis.curves import plot_curves
+    from symslip.sac import DEFAULT_PRESET, SACConfig, TrainingDiverged, latest_checkpoint, load_run_config, preset_config, train
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its buffer-allocation note goes to stdout
+    torch.set_num_threads(1)  # the second core is better spent on the envs (DESIGN.md, "Speed")
     given = {field: getattr(args, flag) for flag, field in _TRAIN_FLAGS.items() if getattr(args, flag) is not None}
     given.update(_parse_set(args.set))
     if args.resume is not None:
+        if args.preset is not None:
+            raise ValueError("train: --preset starts a new run; a resumed run keeps its own config")
         run_dir = args.resume
         config = SACConfig.from_dict({**load_run_config(run_dir).to_dict(), **given})
     elif args.out is None:
         raise ValueError("train: give --out DIR for a new run, or --resume DIR to continue one")
     else:
-        run_dir, config = args.out, SACConfig.from_dict(given)
+        run_dir, config = args.out, preset_config(args.preset or DEFAULT_PRESET, **given)
     try:
         trainer = train(config, run_dir, resume=args.resume is not None, progress=not args.no_progress)
     except TrainingDiverged as exc:
@@ -219,6 +225,7 @@ def cmd_train(args) -> int:
         print(f"\nsymslip train: interrupted; continue with `symslip train --resume {run_dir}` "
               f"(from {latest_checkpoint(run_dir)})", file=sys.stderr)
         return 130
+    plot_curves(Path(run_dir) / "metrics.csv", Path(run_dir) / "curves.png")
     print(f"trained {trainer.step} steps, {trainer.episode} episodes -> {run_dir} "
           f"(policy.pt, metrics.csv, curves.png, tb/)")
     return 0
@@ -248,6 +255,8 @@ def cmd_eval(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from symslip.sac.presets import DEFAULT_PRESET, PRESETS
+
     p = argparse.ArgumentParser(prog="symslip", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -299,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--symmetry", help="none, loss, augment, equivariant or a '+'-combination (default none)")
     t.add_argument("--steps", type=int, help="total env steps (default 1000000)")
     t.add_argument("--seed", type=int, help="random seed (default 0)")
+    t.add_argument("--preset", help=f"whole configuration to start from: {', '.join(PRESETS)} "
+                                    f"(default {DEFAULT_PRESET!r}; 'paper' is the paper's exact setup)")
     t.add_argument("--out", type=Path, help="new run folder")
     t.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

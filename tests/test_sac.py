@@ -225,7 +225,7 @@ def toy_run(tmp_path_factory):
 def test_training_beats_random_policy_and_writes_run_folder(toy_run):
     out, config, trainer = toy_run
     assert trainer.step == 3000
-    for name in ("config.json", "metrics.csv", "policy.pt", "curves.png", "checkpoints/latest"):
+    for name in ("config.json", "metrics.csv", "eval.csv", "policy.pt", "checkpoints/latest"):
         assert (out / name).exists(), name
     assert list((out / "tb").glob("events.out.tfevents.*"))
     assert len(list((out / "checkpoints").glob("step_*.pt"))) == 1
@@ -264,11 +264,86 @@ def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
     a, b = straight.agent.state_dict(), resumed.agent.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert (tmp_path / "straight" / "metrics.csv").read_text() == (tmp_path / "killed" / "metrics.csv").read_text()
+    evals = [[{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(open(run / "eval.csv"))]
+             for run in (tmp_path / "straight", tmp_path / "killed")]
+    interval = config().eval_interval
+    assert evals[0] == evals[1] and len(evals[0]) == (config().total_steps // interval if interval else 0)
 
 
 def test_resume_after_kill_is_bit_identical(tmp_path):
-    config = lambda: small_config(total_steps=600, symmetry="loss+augment", utd_ratio=1.5)  # noqa: E731
+    config = lambda: small_config(total_steps=600, symmetry="loss+augment", utd_ratio=1.5,  # noqa: E731
+                                  eval_interval=150)
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=470)
+
+
+def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path):
+    config = lambda: small_config(total_steps=600, symmetry="equivariant", n_envs=3, utd_ratio=0.5,  # noqa: E731
+                                  exploration="pink", eval_interval=150)
+    check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
+
+
+def test_collector_gives_the_transitions_of_single_envs():
+    """N envs in one collector step exactly as N separately driven envs with the same episode seeds."""
+    from symslip.sac import Collector, episode_seed
+
+    config = small_config()
+    n, steps = 3, 120
+    collector = Collector([toy_env()(config) for _ in range(n)], seed=7)
+    assert collector.cut() == []  # nothing running yet
+    collector.restart(0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n, 6)).astype(np.float32)
+    got = [collector.step(a) for a in actions]
+    # Replay: episodes are numbered in start order, so each env's k-th episode has a known number.
+    singles = [toy_env()(config) for _ in range(n)]
+    starts = list(range(n))
+    next_episode = n
+    obs = [singles[i].reset(seed=episode_seed(7, i))[0] for i in range(n)]
+    for t, batch in enumerate(got):
+        finished = []
+        for i in range(n):
+            assert np.array_equal(batch.obs[i], obs[i])
+            o, r, term, trunc, _ = singles[i].step(actions[t, i])
+            assert np.array_equal(batch.next_obs[i], o) and batch.reward[i] == np.float32(r)
+            assert batch.terminated[i] == term
+            obs[i] = o
+            if term or trunc:
+                finished.append(starts[i])
+                starts[i] = next_episode
+                obs[i] = singles[i].reset(seed=episode_seed(7, next_episode))[0]
+                next_episode += 1
+        assert [e.index for e in batch.finished] == finished
+    assert next_episode > 2 * n  # episodes really ended and restarted
+    with pytest.raises(ValueError, match="unknown exploration 'brown'; valid: 'white', 'pink'"):
+        Collector(singles, seed=0, exploration="brown")
+
+
+def test_pink_noise_is_temporally_correlated():
+    from symslip.sac import Collector
+
+    collector = Collector([toy_env()(small_config())], seed=1, exploration="pink", noise_horizon=1000)
+    collector.restart(0)
+    eps = np.stack([collector.epsilon_noise().numpy()[0] for _ in range(1000)])
+    lag1 = np.mean([np.corrcoef(eps[:-1, j], eps[1:, j])[0, 1] for j in range(eps.shape[1])])
+    assert lag1 > 0.5 and abs(eps.std() - 1.0) < 0.3
+    white = Collector([toy_env()(small_config())], seed=1)
+    w = np.stack([white.epsilon_noise().numpy()[0] for _ in range(1000)])
+    assert abs(np.mean([np.corrcoef(w[:-1, j], w[1:, j])[0, 1] for j in range(w.shape[1])])) < 0.1
+
+
+def test_presets_and_bad_values_are_named():
+    from symslip.sac import PRESETS, preset_config
+
+    assert preset_config("paper") == SACConfig(preset="paper")  # the paper preset is SACConfig's defaults
+    default = preset_config("default", seed=4)
+    assert default.seed == 4 and default.action == "pd" and default.n_envs > 1
+    assert set(PRESETS) >= {"paper", "default"}
+    with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default'"):
+        preset_config("fast")
+    with pytest.raises(ValueError, match="exploration"):
+        SACConfig(exploration="ou")
+    with pytest.raises(ValueError, match="n_envs"):
+        SACConfig(n_envs=0)
 
 
 def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):
@@ -278,7 +353,9 @@ def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):
     path = latest_checkpoint(out)
     assert str(path) in str(exc.value)
     state = load_checkpoint(path)
-    assert state["step"] < 700 and all(torch.isfinite(v).all() for v in state["agent"].values())
+    diverged_at = int(str(exc.value).split("non-finite loss at step ")[1].split()[0])
+    assert 700 <= diverged_at and state["step"] <= diverged_at  # the named checkpoint precedes the divergence
+    assert all(torch.isfinite(v).all() for v in state["agent"].values())
     assert not (out / "policy.pt").exists()
 
 
@@ -310,11 +387,11 @@ needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.
 
 
 @needs_bolt
-def test_short_bolt_training_beats_random_policy(tmp_path):
-    from symslip.sac import make_config_env
-    # α starts small: with rewards in [0, 1] the default α = 1 makes the first few thousand steps all entropy
-    config = SACConfig(robot="bolt", symmetry="equivariant", total_steps=4000, warmup_steps=1000, init_alpha=0.05,
-                       buffer_size=10_000, seed=0)
+def test_short_bolt_training_with_the_default_preset_beats_random_policy(tmp_path):
+    from symslip.sac import make_config_env, preset_config
+
+    config = preset_config("default", robot="bolt", symmetry="equivariant", total_steps=6000, warmup_steps=1000,
+                           buffer_size=10_000, seed=0, curriculum_steps=3000)
     train(config, tmp_path / "bolt", progress=False)
     result = evaluate(tmp_path / "bolt", episodes=5)
     assert result["episode_length"] > random_policy_length(make_config_env, config, episodes=10)
@@ -327,8 +404,9 @@ def test_cli_train_eval_resume(tmp_path, capsys):
     small = ["--set", "warmup_steps=100", "--set", "batch_size=32", "--set", "hidden=[32,32]",
              "--set", "buffer_size=1000", "--no-progress"]
     assert cli(["train", "--robot", "bolt", "--speed", "1.05", "--bound", "slip", "--symmetry", "loss+augment",
-                "--steps", "300", "--seed", "1", "--out", out, *small]) == 0
-    assert "trained 300 steps" in capsys.readouterr().out
+                "--steps", "304", "--seed", "1", "--out", out, *small]) == 0
+    assert "trained 304 steps" in capsys.readouterr().out
+    assert (tmp_path / "cli" / "curves.png").is_file()  # the CLI plots; the trainer does not
     assert cli(["eval", out, "--episodes", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert {"episode_length", "return", "forward_speed", "cost_of_transport", "symmetry_error"} <= set(result)
@@ -340,5 +418,8 @@ def test_cli_train_eval_resume(tmp_path, capsys):
 
 @needs_bolt
 def test_bolt_resume_after_kill_is_bit_identical(tmp_path):
-    config = lambda: small_config(robot="bolt", total_steps=700, symmetry="augment", max_episode_steps=1000)  # noqa: E731
+    config = lambda: small_config(robot="bolt", total_steps=700, symmetry="augment", max_episode_steps=1000,  # noqa: E731
+                                  n_envs=2, utd_ratio=0.5, action="pd", observation="joint_velocity",
+                                  start="flight", exploration="pink", epsilon_start=1.5, curriculum_steps=500,
+                                  eval_interval=200)
     check_resume_after_kill_is_bit_identical(tmp_path, config, None, kill_at=520)

@@ -13,10 +13,9 @@ from symslip.nets import MLPActor, export
 from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint
 from symslip.sac.config import SACConfig
 from symslip.sac.symmetry import make_networks, symmetry_error
-from symslip.sac.trainer import EnvFactory, episode_seed, make_config_env, run_meta
+from symslip.sac.trainer import EVAL_SEED, EnvFactory, episode_seed, make_config_env, run_meta
 
 GRAVITY = 9.81
-EVAL_SEED = 10_000  # evaluation episodes use other reset seeds than training
 
 
 def policy_file(run: Path) -> Path:

@@ -29,6 +29,13 @@ class Replay:
                                next_obs=torch.as_tensor(next_obs, dtype=torch.float32),
                                done=torch.tensor(float(done))))
 
+    def add_batch(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray,
+                  done: np.ndarray) -> None:
+        """Add N transitions at once (rows in order, as N calls of :meth:`add` would)."""
+        f32 = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32))  # noqa: E731
+        self.rb.extend(TensorDict(obs=f32(obs), action=f32(action), reward=f32(reward), next_obs=f32(next_obs),
+                                  done=f32(done), batch_size=[len(reward)]))
+
     def sample(self) -> TensorDict:
         return self.rb.sample()
 

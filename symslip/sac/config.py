@@ -31,6 +31,11 @@ class SACConfig:
     bound: str = "slip"
     epsilon: float | None = None          # None: the env's default for the bound
     max_episode_steps: int = 1000
+    action: str = "torque"                # "torque" (paper) | "pd": joint PD targets around the card's posture
+    observation: str = "paper"            # "paper" | "joint_velocity": the paper's + q̇/q̇_max
+    start: str = "apex"                   # "apex" (paper) | "flight": a random flight step of the first cycle
+    epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
+    curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
     symmetry: str = "none"                # "none" | "loss" | "augment" | "equivariant" | '+'-combination
     sym_loss_weight: float = 1.0
@@ -46,10 +51,19 @@ class SACConfig:
     buffer_size: int = 1_000_000
     warmup_steps: int = 5_000             # uniform random actions, no updates
     utd_ratio: float = 1.0                # gradient updates per env step (may be fractional)
+    n_envs: int = 1                       # envs stepped together by the collector (one batched forward)
+    exploration: str = "white"            # "white" (SAC's Gaussian) | "pink": colored noise 1/f^noise_beta
+    noise_beta: float = 1.0
+    device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
     # bookkeeping
     seed: int = 0
     log_interval: int = 1_000             # env steps between loss rows in metrics.csv / TensorBoard
-    checkpoint_interval: int = 20_000     # env steps between checkpoints (taken at the next episode end)
+    checkpoint_interval: int = 20_000     # env steps between checkpoints (running episodes are cut there)
+    eval_interval: int = 0                # env steps between deterministic evaluations (eval.csv); 0: none
+    eval_episodes: int = 3
+    time_limit_s: float = 0.0             # stop (with policy.pt) after this much training wall-clock; 0: none
+    stop_eval_length: int = 0             # stop once the mean evaluation length reaches this; 0: never
+    preset: str = "paper"                 # the preset the run started from (record only)
     env_kwargs: dict = field(default_factory=dict)  # further keyword arguments of the env factory
 
     def __post_init__(self) -> None:
@@ -68,13 +82,25 @@ class SACConfig:
             raise ValueError(f"unknown robot {self.robot!r}: known robots are {', '.join(known_robots())} "
                              f"(or give the path of a robot card)")
         self.modes  # noqa: B018  (raises on a bad mode string)
+        from symslip.sac.collector import EXPLORATION
+
+        # action / observation / start are the env's levers: the env checks them when it is built.
+        choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto")}
+        for name, valid in choices.items():
+            if getattr(self, name) not in valid:
+                raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}; valid: "
+                                 f"{', '.join(map(repr, valid))}")
         checks = {"gamma": 0 < self.gamma <= 1, "lr": self.lr > 0, "batch_size": self.batch_size > 0,
                   "tau": 0 < self.tau <= 1, "init_alpha": self.init_alpha > 0,
                   "buffer_size": self.buffer_size >= self.batch_size, "warmup_steps": self.warmup_steps >= 0,
                   "utd_ratio": self.utd_ratio > 0, "total_steps": self.total_steps >= 0,
                   "sym_loss_weight": self.sym_loss_weight >= 0, "max_episode_steps": self.max_episode_steps > 0,
                   "log_interval": self.log_interval > 0, "checkpoint_interval": self.checkpoint_interval > 0,
-                  "hidden": len(self.hidden) > 0 and min(self.hidden) > 0}
+                  "hidden": len(self.hidden) > 0 and min(self.hidden) > 0, "n_envs": self.n_envs >= 1,
+                  "curriculum_steps": self.curriculum_steps >= 0, "eval_interval": self.eval_interval >= 0,
+                  "eval_episodes": self.eval_episodes >= 1, "time_limit_s": self.time_limit_s >= 0,
+                  "stop_eval_length": self.stop_eval_length >= 0,
+                  "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}")

@@ -1,24 +1,28 @@
-"""The training loop: collect, update, log, checkpoint at episode ends, resume bit-exactly.
+"""The training loop: collect (N envs), update at a replay ratio, evaluate, checkpoint, resume bit-exactly.
 
 Run folder::
 
     config.json      resolved SACConfig (target entropy, env epsilon filled in)
     metrics.csv      per-episode rows (step, episode, return, length) and every
                      ``log_interval`` steps a loss row (q_loss, actor_loss, sym_loss, alpha_loss, alpha, entropy)
+    eval.csv         every ``eval_interval`` steps: deterministic episodes on held-aside seeds at the task's ε
+                     (step, wall_s, mean/min/max length, mean return)
     tb/              TensorBoard events of the same scalars
     checkpoints/     the latest checkpoint and a ``latest`` pointer (atomic)
     policy.pt        the final actor, also exported to a plain MLPActor (``plain_actor``)
-    curves.png       return and episode length against env steps
 
-Exact resume: checkpoints are taken only right after an episode reset, episode k is reset with
-a seed derived from (seed, k), and every RNG, optimizer and the replay buffer are saved, so a
-run killed at any point and resumed ends with bit-identical parameters and metrics.
+Exact resume: checkpoints are taken every ``checkpoint_interval`` steps at a collector restart
+(running episodes are cut there, as a time limit, and logged), episode k is reset with a seed
+derived from (seed, k), and every RNG, optimizer and the replay buffer are saved, so a run
+killed at any point and resumed ends with bit-identical parameters and metrics, with any number
+of envs. Only ``wall_s`` in eval.csv differs (it counts the time actually spent).
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -30,6 +34,7 @@ from tqdm import tqdm
 from symslip.nets import export
 from symslip.sac.buffer import Replay
 from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint, save_checkpoint
+from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
 from symslip.sac.update import SACAgent, sac_update
@@ -37,6 +42,8 @@ from symslip.sac.update import SACAgent, sac_update
 EnvFactory = Callable[..., gym.Env]
 """``env_fn(config, render_mode=None) -> gym.Env``; the trainer passes only the config."""
 METRICS = ["step", "episode", "return", "length", "q_loss", "actor_loss", "sym_loss", "alpha_loss", "alpha", "entropy"]
+EVAL_METRICS = ["step", "wall_s", "length", "min_length", "max_length", "return"]
+EVAL_SEED = 10_000  # evaluation episodes use other reset seeds than training
 
 
 class TrainingDiverged(RuntimeError):
@@ -48,12 +55,43 @@ def make_config_env(config: SACConfig, render_mode: str | None = None) -> gym.En
     from symslip.envs import make_env
 
     return make_env(config.robot, speed=config.speed, bound=config.bound, epsilon=config.epsilon,
-                    max_episode_steps=config.max_episode_steps, render_mode=render_mode, **config.env_kwargs)
+                    max_episode_steps=config.max_episode_steps, render_mode=render_mode, action=config.action,
+                    observation=config.observation, start=config.start, **config.env_kwargs)
 
 
-def episode_seed(seed: int, episode: int) -> int:
-    """The reset seed of episode ``episode`` of a run seeded ``seed``."""
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+def resolve_device(name: str) -> torch.device:
+    """"auto" → cuda when available, else cpu; "cuda" without a GPU is an error."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device 'cuda' requested but torch sees no CUDA GPU; use 'cpu' or 'auto'")
+    return torch.device(name)
+
+
+def curriculum_epsilon(config: SACConfig, step: int) -> float | None:
+    """The bound's ε at env step ``step``: linear from ``epsilon_start`` to ``epsilon`` over
+    ``curriculum_steps``, then ``epsilon``; None when there is no curriculum."""
+    if config.epsilon_start is None or config.curriculum_steps <= 0 or config.epsilon is None:
+        return None
+    frac = min(1.0, step / config.curriculum_steps)
+    return config.epsilon_start + frac * (config.epsilon - config.epsilon_start)
+
+
+@torch.no_grad()
+def deterministic_lengths(actor: torch.nn.Module, env: gym.Env, episodes: int, seed: int = EVAL_SEED
+                          ) -> tuple[list[int], list[float]]:
+    """Lengths and returns of ``episodes`` episodes of a = tanh(μ(s)) on seeds episode_seed(seed, k)."""
+    lengths, returns = [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=episode_seed(seed, k))
+        done, t, ret = False, 0, 0.0
+        while not done:
+            mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
+            obs, r, term, trunc, _ = env.step(torch.tanh(mean).numpy())
+            done, t, ret = term or trunc, t + 1, ret + float(r)
+        lengths.append(t)
+        returns.append(ret)
+    return lengths, returns
 
 
 def run_meta(env: gym.Env, config: SACConfig) -> dict:
@@ -66,7 +104,8 @@ def run_meta(env: gym.Env, config: SACConfig) -> dict:
 
 
 class Trainer:
-    """Symmetric SAC on ``env_fn(config)`` (default: :func:`make_config_env`), writing to ``run_dir``.
+    """Symmetric SAC on ``config.n_envs`` envs ``env_fn(config)`` (default: :func:`make_config_env`),
+    writing to ``run_dir``.
 
     The env must expose ``env.unwrapped.symmetry`` (a :class:`symslip.Symmetry`) and act in [−1, 1]^n.
     ``resume=True`` continues from the run folder's latest checkpoint.
@@ -78,14 +117,19 @@ class Trainer:
         if not resume and (self.run_dir / "config.json").exists():
             raise ValueError(f"{self.run_dir} already holds a run; resume it (--resume {self.run_dir}) "
                              f"or choose another output folder")
-        self.env = (env_fn or make_config_env)(self.config)
+        self.env_fn = env_fn or make_config_env
+        envs: list[gym.Env] = []
+        self.eval_env: gym.Env | None = None
         try:
-            self._setup(resume)
+            envs.extend(self.env_fn(self.config) for _ in range(self.config.n_envs))
+            self.env = envs[0]
+            self._setup(resume, envs)
         except BaseException:
-            self.env.close()
+            for env in envs:
+                env.close()
             raise
 
-    def _setup(self, resume: bool) -> None:
+    def _setup(self, resume: bool, envs: list[gym.Env]) -> None:
         config = self.config
         space = self.env.action_space
         if not (isinstance(space, gym.spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
@@ -96,34 +140,43 @@ class Trainer:
             config.target_entropy = -float(self.meta["act_dim"])
         if config.epsilon is None:
             config.epsilon = getattr(getattr(self.env.unwrapped, "bound", None), "epsilon", None)
+        if config.epsilon_start is not None and not hasattr(self.env.unwrapped, "set_epsilon"):
+            raise ValueError("epsilon_start (bound curriculum) needs an env with set_epsilon(epsilon)")
+        self.device = resolve_device(config.device)
 
         modes = config.modes
         torch.manual_seed(config.seed)
         self.agent = SACAgent(*make_networks(self.symmetry, "equivariant" in modes, config.hidden),
-                              lr=config.lr, init_alpha=config.init_alpha)
+                              lr=config.lr, init_alpha=config.init_alpha, device=self.device)
+        # Collection runs on CPU; with a learner elsewhere the collector acts with a CPU copy.
+        self.behaviour = self.agent.actor if self.device.type == "cpu" else export(self.agent.actor).cpu()
         self.augment = Augment(self.symmetry) if "augment" in modes else None
         self.sym_loss = SymmetryLoss(self.symmetry, config.sym_loss_weight) if "loss" in modes else None
         self.buffer = Replay(config.buffer_size, config.batch_size, seed=config.seed + 1)
+        self.collector = Collector(envs, config.seed, config.exploration, config.noise_beta, config.max_episode_steps)
+        if config.eval_interval:
+            self.eval_env = self.env_fn(config)
         self.np_rng = np.random.default_rng(config.seed)
         self.step = self.episode = self.updates = self.checkpoint_step = 0
-        self.update_credit = 0.0
+        self.update_credit = self.elapsed = 0.0
         self.last_stats: dict[str, float] = {}
         self.checkpoint_path: Path | None = None
 
-        metrics = self.run_dir / "metrics.csv"
+        metrics, evals = self.run_dir / "metrics.csv", self.run_dir / "eval.csv"
         if resume:
-            self._restore(metrics)
+            self._restore(metrics, evals)
         else:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             metrics.write_text(",".join(METRICS) + "\n")
+            evals.write_text(",".join(EVAL_METRICS) + "\n")
         config.save(self.run_dir / "config.json")
-        self._metrics_file = open(metrics, "a", newline="")
-        self._metrics = csv.writer(self._metrics_file)
+        self._metrics_file, self._eval_file = open(metrics, "a", newline=""), open(evals, "a", newline="")
+        self._metrics, self._evals = csv.writer(self._metrics_file), csv.writer(self._eval_file)
         from torch.utils.tensorboard import SummaryWriter
 
         self.tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=self.step if resume else None)
 
-    def _restore(self, metrics: Path) -> None:
+    def _restore(self, metrics: Path, evals: Path) -> None:
         path = latest_checkpoint(self.run_dir)
         if path is None:
             raise CheckpointError(f"{self.run_dir} has no checkpoint to resume from "
@@ -135,34 +188,40 @@ class Trainer:
         self.buffer.load_state_dict(state["buffer"])
         torch.set_rng_state(state["torch_rng"])
         self.np_rng.bit_generator.state = state["numpy_rng"]
-        for key in ("step", "episode", "updates", "update_credit", "last_stats"):
+        for key in ("step", "episode", "updates", "update_credit", "last_stats", "elapsed"):
             setattr(self, key, state[key])
         self.checkpoint_step, self.checkpoint_path = self.step, path
-        with open(metrics, "r+b") as f:  # drop rows logged after the checkpoint; they will be rewritten
-            f.truncate(state["metrics_bytes"])
+        for file, key in ((metrics, "metrics_bytes"), (evals, "eval_bytes")):
+            with open(file, "r+b") as f:  # drop rows logged after the checkpoint; they will be rewritten
+                f.truncate(state[key])
 
     def _save(self) -> None:
         self._metrics_file.flush()
+        self._eval_file.flush()
         self.tb.flush()
-        state = {"meta": self.meta, "config": self.config.to_dict(), "agent": self.agent.state_dict(), "optim": self.agent.optim_state_dict(),
-                 "buffer": self.buffer.state_dict(), "torch_rng": torch.get_rng_state(),
-                 "numpy_rng": self.np_rng.bit_generator.state, "step": self.step, "episode": self.episode,
-                 "updates": self.updates, "update_credit": self.update_credit, "last_stats": self.last_stats,
-                 "metrics_bytes": self._metrics_file.tell()}
+        state = {"meta": self.meta, "config": self.config.to_dict(), "agent": self.agent.state_dict(),
+                 "optim": self.agent.optim_state_dict(), "buffer": self.buffer.state_dict(),
+                 "torch_rng": torch.get_rng_state(), "numpy_rng": self.np_rng.bit_generator.state,
+                 "step": self.step, "episode": self.episode, "updates": self.updates,
+                 "update_credit": self.update_credit, "last_stats": self.last_stats, "elapsed": self.elapsed,
+                 "metrics_bytes": self._metrics_file.tell(), "eval_bytes": self._eval_file.tell()}
         self.checkpoint_path = save_checkpoint(self.run_dir, state, self.step)
         self.checkpoint_step = self.step
 
-    def _log(self, row: dict, prefix: str) -> None:
-        self._metrics.writerow([row.get(k, "") for k in METRICS])
-        self._metrics_file.flush()
+    def _log(self, row: dict, prefix: str, writer=None, columns: list[str] = METRICS) -> None:
+        (writer or self._metrics).writerow([row.get(k, "") for k in columns])
         for k, v in row.items():
             if k not in ("step", "episode"):
                 self.tb.add_scalar(f"{prefix}/{k}", v, self.step)
 
+    def _log_episodes(self, episodes) -> None:
+        for ep in episodes:
+            self._log({"step": self.step, "episode": ep.index, "return": ep.ret, "length": ep.length}, "episode")
+
     def _update(self) -> None:
         cfg = self.config
-        stats = sac_update(self.agent, self.buffer.sample(), cfg.gamma, cfg.tau, cfg.target_entropy,
-                           self.augment, self.sym_loss)
+        batch = self.buffer.sample().to(self.device)
+        stats = sac_update(self.agent, batch, cfg.gamma, cfg.tau, cfg.target_entropy, self.augment, self.sym_loss)
         self.updates += 1
         self.last_stats = {k: v.item() for k, v in stats.items()}
         if not all(map(math.isfinite, self.last_stats.values())):
@@ -171,47 +230,80 @@ class Trainer:
             raise TrainingDiverged(f"non-finite loss at step {self.step} (update {self.updates}): "
                                    f"{self.last_stats}; training stopped, {where}")
 
-    def _reset(self) -> np.ndarray:
-        return self.env.reset(seed=episode_seed(self.config.seed, self.episode))[0]
+    def _restart(self) -> None:
+        """Restart the collector at the next episode number (see module docstring)."""
+        self.collector.restart(self.episode)
+        self.episode += len(self.collector)
+
+    def _checkpoint(self, t0: float) -> float:
+        """Cut the running episodes, save, restart the collector; returns the new timer origin."""
+        self._log_episodes(self.collector.cut())
+        self.elapsed += time.perf_counter() - t0
+        self._save()
+        self._restart()
+        return time.perf_counter()
+
+    def _evaluate(self, t0: float) -> dict:
+        lengths, returns = deterministic_lengths(self.behaviour, self.eval_env, self.config.eval_episodes)
+        row = {"step": self.step, "wall_s": round(self.elapsed + time.perf_counter() - t0, 2),
+               "length": float(np.mean(lengths)), "min_length": min(lengths), "max_length": max(lengths),
+               "return": float(np.mean(returns))}
+        self._log(row, "eval", self._evals, EVAL_METRICS)
+        self._eval_file.flush()
+        return row
 
     def run(self, progress: bool = True, callback: Callable[[int], None] | None = None) -> SACAgent:
-        """Train until ``config.total_steps`` env steps; ``callback(step)`` after every step."""
-        cfg, agent = self.config, self.agent
+        """Train until ``config.total_steps`` env steps (or ``time_limit_s`` / ``stop_eval_length``);
+        ``callback(step)`` after every collector step."""
+        cfg, agent, collector = self.config, self.agent, self.collector
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
-        obs = self._reset()
+        n = len(collector)
+        t0 = time.perf_counter()
         if self.checkpoint_path is None:
             self._save()
-        ep_return, ep_len = 0.0, 0
+        self._restart()
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
                    dynamic_ncols=True, desc=f"{self.meta['robot']} {cfg.symmetry}")
         try:
             while self.step < cfg.total_steps:
+                eps = curriculum_epsilon(cfg, self.step)
+                if eps is not None:
+                    for env in collector.envs:
+                        env.unwrapped.set_epsilon(eps)
                 if self.step < cfg.warmup_steps:
-                    action = self.np_rng.uniform(-1.0, 1.0, self.meta["act_dim"]).astype(np.float32)
+                    actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
                 else:
-                    action = agent.act(torch.as_tensor(obs, dtype=torch.float32)).numpy()
-                next_obs, reward, terminated, truncated, _ = self.env.step(action)
-                self.buffer.add(obs, action, reward, next_obs, terminated)
-                obs, ep_return, ep_len = next_obs, ep_return + float(reward), ep_len + 1
-                self.step += 1
-                bar.update()
+                    actions = collector.policy_actions(self.behaviour)
+                batch = collector.step(actions)
+                self.buffer.add_batch(batch.obs, batch.action, batch.reward, batch.next_obs, batch.terminated)
+                self.step += n
+                bar.update(n)
                 if self.step >= learning_starts:
-                    self.update_credit += cfg.utd_ratio
-                    while self.update_credit >= 1.0:
-                        self.update_credit -= 1.0
-                        self._update()
-                if self.step % cfg.log_interval == 0 and self.last_stats:
+                    self.update_credit += cfg.utd_ratio * n
+                    if self.update_credit >= 1.0:
+                        while self.update_credit >= 1.0:
+                            self.update_credit -= 1.0
+                            self._update()
+                        if self.behaviour is not agent.actor:
+                            self.behaviour.load_state_dict(export(agent.actor).state_dict())
+                if self.step % cfg.log_interval < n and self.last_stats:
                     self._log({"step": self.step, **self.last_stats}, "train")
-                if terminated or truncated:
-                    self._log({"step": self.step, "episode": self.episode, "return": ep_return, "length": ep_len},
-                              "episode")
-                    bar.set_postfix(ep=self.episode, ret=f"{ep_return:.1f}", len=ep_len, refresh=False)
-                    self.episode += 1
-                    obs, ep_return, ep_len = self._reset(), 0.0, 0
-                    if self.step - self.checkpoint_step >= cfg.checkpoint_interval:
-                        self._save()
+                self._log_episodes(batch.finished)
+                if batch.finished:
+                    ep = batch.finished[-1]
+                    bar.set_postfix(ep=ep.index, ret=f"{ep.ret:.1f}", len=ep.length, refresh=False)
+                if cfg.eval_interval and self.step % cfg.eval_interval < n:
+                    row = self._evaluate(t0)
+                    bar.set_postfix(eval_len=row["length"], refresh=False)
+                    if cfg.stop_eval_length and row["length"] >= cfg.stop_eval_length:
+                        break
+                if cfg.time_limit_s and self.elapsed + time.perf_counter() - t0 >= cfg.time_limit_s:
+                    break
+                if self.step - self.checkpoint_step >= cfg.checkpoint_interval:
+                    t0 = self._checkpoint(t0)
                 if callback is not None:
                     callback(self.step)
+            self.elapsed += time.perf_counter() - t0
             self._finish()
         finally:
             bar.close()
@@ -220,16 +312,16 @@ class Trainer:
 
     def _finish(self) -> None:
         torch.save({"meta": self.meta, "config": self.config.to_dict(), "step": self.step,
-                    "actor": self.agent.actor.state_dict(), "plain_actor": export(self.agent.actor).state_dict()},
+                    "actor": self.agent.actor.state_dict(), "plain_actor": export(self.agent.actor).cpu().state_dict()},
                    self.run_dir / "policy.pt")
-        from symslip.analysis.curves import plot_curves
-
-        plot_curves(self.run_dir / "metrics.csv", self.run_dir / "curves.png")
 
     def close(self) -> None:
         self._metrics_file.close()
+        self._eval_file.close()
         self.tb.close()
-        self.env.close()
+        self.collector.close()
+        if self.eval_env is not None:
+            self.eval_env.close()
 
 
 def train(config: SACConfig, run_dir: Path, *, resume: bool = False, env_fn: EnvFactory | None = None,

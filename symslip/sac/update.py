@@ -19,12 +19,12 @@ class SACAgent(nn.Module):
     """Actor, critics q1 q2, target critics (Polyak copies), log α, and one Adam per loss."""
 
     def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
-                 lr: float = 3e-4, init_alpha: float = 1.0) -> None:
+                 lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
         super().__init__()
-        self.actor = actor
-        self.critics = nn.ModuleList([critic1, critic2])
+        self.actor = actor.to(device)
+        self.critics = nn.ModuleList([critic1, critic2]).to(device)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
-        self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha)))
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
         adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), **adam)
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)

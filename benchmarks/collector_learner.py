@@ -1,0 +1,68 @@
+"""End-to-end training throughput: the paper's one-env loop (1 update per env step) against the
+collector with N envs (one batched policy forward) at several replay ratios, side by side in one run.
+
+    .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt]
+
+Prints env steps/s for each configuration, its ratio to the paper loop, and the share of wall time
+spent in SAC updates (the rest is collection, logging and checkpoints).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from symslip.sac import Trainer, preset_config
+
+CONFIGS = {
+    "paper loop: 1 env, 1 update/step": {"n_envs": 1, "utd_ratio": 1.0},
+    "collector: 8 envs, 1 update/step": {"n_envs": 8, "utd_ratio": 1.0},
+    "collector: 8 envs, 0.25 update/step": {"n_envs": 8, "utd_ratio": 0.25},
+    "collector: 16 envs, 0.125 update/step": {"n_envs": 16, "utd_ratio": 0.125},
+}
+
+
+def measure(fields: dict, robot: str, steps: int, warmup: int) -> tuple[float, float]:
+    """(env steps/s after the warm-up, fraction of that time inside SAC updates)."""
+    config = preset_config("paper", robot=robot, speed={"bolt": 1.05, "solo": 0.96}[robot], total_steps=warmup + steps,
+                           warmup_steps=warmup, checkpoint_interval=10**9, eval_interval=0, **fields)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(config, Path(tmp) / "run")
+        update, spent, marks = trainer._update, [0.0], {}
+
+        def timed_update() -> None:
+            t = time.perf_counter()
+            update()
+            spent[0] += time.perf_counter() - t
+        trainer._update = timed_update
+
+        def mark(step: int) -> None:
+            if step >= warmup and "t0" not in marks:
+                marks["t0"], spent[0] = time.perf_counter(), 0.0
+        trainer.run(progress=False, callback=mark)
+        wall = time.perf_counter() - marks["t0"]
+    return steps / wall, spent[0] / wall
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--robot", default="bolt", choices=["bolt", "solo"])
+    p.add_argument("--steps", type=int, default=6000, help="timed env steps (after the warm-up)")
+    p.add_argument("--warmup", type=int, default=1000, help="random-action steps before updates start")
+    args = p.parse_args()
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
+    torch.set_num_threads(1)
+    results = {name: measure(fields, args.robot, args.steps, args.warmup) for name, fields in CONFIGS.items()}
+    base = next(iter(results.values()))[0]
+    print(f"{args.robot}: end-to-end SAC training throughput ({args.steps} steps after {args.warmup} warm-up, "
+          f"torch 1 thread, side by side in one run)")
+    for name, (rate, share) in results.items():
+        print(f"  {name:<40} {rate:8.0f} env steps/s  {rate / base:5.2f}x  updates {100 * share:4.1f}% of wall time")
+
+
+if __name__ == "__main__":
+    main()

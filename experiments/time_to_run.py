@@ -1,0 +1,175 @@
+"""Time to running: train configurations for a wall-clock (or step) budget and report, per seed, the
+env steps and seconds at which the deterministic evaluation episode (held-aside seeds, the task's ε)
+first reaches 100 / 250 / 500 / 1000 steps inside the bound, plus the final policy's cost of
+transport and forward speed.
+
+    .venv/bin/python experiments/time_to_run.py --robot bolt --speed 1.05 --seeds 3 --budget-s 1800 \\
+        --variant paper=paper --variant default=default --out runs/ttr_bolt
+    .venv/bin/python experiments/time_to_run.py --quick          # a 2-minute smoke run of the instrument
+
+A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
+at a time, one per core: wall-clock figures then compare only within one invocation). Re-running the
+same command resumes unfinished runs and skips finished ones. Writes ``OUT/summary.json``,
+``OUT/summary.md`` (the table) and ``OUT/time_to_run.png`` (eval length against wall-clock).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+THRESHOLDS = (100, 250, 500, 1000)
+SYMSLIP = str(Path(sys.executable).with_name("symslip"))
+
+
+def parse_variant(text: str) -> tuple[str, str, dict]:
+    """"label=preset,field=value,..." -> (label, preset, fields); values parsed as JSON when they are."""
+    label, sep, rest = text.partition("=")
+    if not sep or not rest:
+        raise ValueError(f"--variant expects LABEL=PRESET[,field=value...], got {text!r}")
+    preset, *items = rest.split(",")
+    fields = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--variant {label}: expected field=value, got {item!r}")
+        try:
+            fields[key] = json.loads(value)
+        except json.JSONDecodeError:
+            fields[key] = value
+    return label, preset, fields
+
+
+def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
+    """Start (or resume) one run through the CLI; its log goes to RUN.log."""
+    sets = {**common, **fields}
+    if (run / "policy.pt").is_file():
+        return
+    cmd = [SYMSLIP, "train", "--no-progress"]
+    if (run / "checkpoints" / "latest").is_file():
+        cmd += ["--resume", str(run)]
+    else:
+        cmd += ["--preset", preset, "--out", str(run)]
+    for key, value in sets.items():
+        cmd += ["--set", f"{key}={json.dumps(value)}"]
+    run.parent.mkdir(parents=True, exist_ok=True)
+    with open(run.with_suffix(".log"), "a") as log:
+        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
+
+
+def eval_rows(run: Path) -> list[dict]:
+    with open(run / "eval.csv") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def first_reach(rows: list[dict], threshold: int) -> dict | None:
+    """The first evaluation whose mean length reaches ``threshold`` (its step and wall_s), or None."""
+    for row in rows:
+        if row["length"] >= threshold:
+            return {"step": int(row["step"]), "wall_s": row["wall_s"]}
+    return None
+
+
+def summarise(run: Path, final_eval_episodes: int) -> dict:
+    from symslip.analysis.evaluate import evaluate
+
+    rows = eval_rows(run)
+    result = evaluate(run, episodes=final_eval_episodes)
+    return {"run": str(run), "evals": len(rows), "last_step": int(rows[-1]["step"]) if rows else 0,
+            "last_wall_s": rows[-1]["wall_s"] if rows else 0.0,
+            "best_length": max((r["length"] for r in rows), default=0.0),
+            "reach": {str(t): first_reach(rows, t) for t in THRESHOLDS},
+            "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport",
+                                             "symmetry_error", "episode_lengths")}}
+
+
+def table(summary: dict) -> str:
+    """Markdown: one row per variant and seed, time-to-threshold as 'steps / seconds'."""
+    head = "| variant | seed | " + " | ".join(f"→{t}" for t in THRESHOLDS) + \
+        " | best eval length | final eval length | forward speed | CoT | trained |"
+    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 7)]
+    for label, seeds in summary["variants"].items():
+        for seed, s in seeds.items():
+            reach = [f"{r['step'] / 1e3:.0f}k / {r['wall_s'] / 60:.1f} min" if r else "—"
+                     for r in (s["reach"][str(t)] for t in THRESHOLDS)]
+            f = s["final"]
+            cot = "—" if f["cost_of_transport"] is None else f"{f['cost_of_transport']:.2f}"
+            lines.append(f"| {label} | {seed} | " + " | ".join(reach) +
+                         f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {f['forward_speed']:.2f} | {cot} "
+                         f"| {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
+    return "\n".join(lines)
+
+
+def plot(summary: dict, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for c, (label, seeds) in zip(colours * 4, summary["variants"].items()):
+        for i, s in enumerate(seeds.values()):
+            rows = eval_rows(Path(s["run"]))
+            ax.plot([r["wall_s"] / 60 for r in rows], [r["length"] for r in rows], color=c, alpha=0.8,
+                    label=label if i == 0 else None)
+    for t in THRESHOLDS:
+        ax.axhline(t, color="grey", lw=0.5, ls=":")
+    ax.set(xlabel="wall-clock [min]", ylabel="deterministic eval episode length [steps]", yscale="log",
+           title=f"{summary['robot']} {summary['speed']:g} m/s, {summary['bound']} bound: time to running")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--robot", default="bolt")
+    p.add_argument("--speed", type=float, default=1.05)
+    p.add_argument("--bound", default="slip")
+    p.add_argument("--variant", action="append", default=[], metavar="LABEL=PRESET[,field=value...]")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--budget-s", type=float, default=3600.0, help="training wall-clock per run")
+    p.add_argument("--steps", type=int, default=5_000_000, help="env-step cap per run")
+    p.add_argument("--eval-interval", type=int, default=5000)
+    p.add_argument("--jobs", type=int, default=1, help="runs trained at the same time")
+    p.add_argument("--final-episodes", type=int, default=5)
+    p.add_argument("--quick", action="store_true", help="smoke size: 1 seed, 90 s, default vs paper")
+    p.add_argument("--out", type=Path, default=Path("runs/time_to_run"))
+    args = p.parse_args(argv)
+    if args.quick:
+        args.seeds, args.budget_s, args.eval_interval = 1, 90.0, 2000
+        args.variant = args.variant or ["paper=paper", "default=default"]
+    variants = [parse_variant(v) for v in (args.variant or ["paper=paper", "default=default"])]
+    common = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "total_steps": args.steps,
+              "time_limit_s": args.budget_s, "eval_interval": args.eval_interval, "stop_eval_length": 1000,
+              "checkpoint_interval": 50_000}
+    jobs = [(args.out / label / f"seed{seed}", preset, {**fields, "seed": seed})
+            for label, preset, fields in variants for seed in range(args.first_seed, args.first_seed + args.seeds)]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        for future in [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]:
+            future.result()
+    summary = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "budget_s": args.budget_s,
+               "jobs": args.jobs, "command": " ".join(sys.argv), "variants": {}}
+    for (label, _, _), group in zip(variants, np.array_split(np.arange(len(jobs)), len(variants))):
+        summary["variants"][label] = {str(jobs[i][2]["seed"]): summarise(jobs[i][0], args.final_episodes)
+                                      for i in group}
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    md = table(summary)
+    (args.out / "summary.md").write_text(md + "\n")
+    plot(summary, args.out / "time_to_run.png")
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
