@@ -10,7 +10,10 @@ still clipped at the limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival 
 space-time bound and r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped
 at 0; τ the mean torque applied over the control step). Episodes start at the reference apex
 (``start="apex"``, paper) or at a uniformly drawn flight step of the first cycle where the
-nominal posture's feet clear the ground (``start="flight"``).
+nominal posture's feet clear the ground (``start="flight"``). ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex
+1.05 r0) by the member of the orbit family at the same speed whose stance force per leg is closest to
+what the legs' actuators can give (:func:`symslip.slip.feasible_reference_params`) — a deviation
+from the paper, documented as such.
 """
 from __future__ import annotations
 
@@ -23,7 +26,9 @@ import pinocchio as pin
 from symslip.envs.simulation import SimConfig, Simulation
 from symslip.groups import Field, Symmetry, analyse_robot, mirror_state
 from symslip.robots import Robot, load_robot
-from symslip.slip import SlipParams, make_bound, periodic_gait, reference
+from symslip.robots.capacity import leg_capacity
+from symslip.slip import DEFAULT_APEX_HEIGHT, SlipParams, feasible_reference_params, make_bound, periodic_gait
+from symslip.slip import reference as slip_reference
 
 
 @dataclass(frozen=True)
@@ -41,9 +46,12 @@ class LocomotionConfig:
     action: str = "torque"
     observation: str = "paper"
     start: str = "apex"
+    reference: str = "paper"
+    apex_height: float = DEFAULT_APEX_HEIGHT
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity"), "start": ("apex", "flight")}
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity"), "start": ("apex", "flight"),
+          "reference": ("paper", "feasible")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
 
@@ -62,7 +70,7 @@ class LocomotionEnv(gym.Env):
                  epsilon: float | None = None, control_hz: float = 200.0, substeps: int = 5,
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
-                 render_mode: str | None = None, sim: SimConfig | None = None):
+                 reference: str = "paper", render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -70,23 +78,28 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if max_episode_steps < 1 or substeps < 1 or control_hz <= 0:
             raise ValueError("max_episode_steps and substeps must be >= 1 and control_hz > 0")
-        for name, value in (("action", action), ("observation", observation), ("start", start)):
+        for name, value in (("action", action), ("observation", observation), ("start", start),
+                            ("reference", reference)):
             _check_lever(name, value)
+        apex_height = DEFAULT_APEX_HEIGHT
+        if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
+            k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
+                                                           float(speed), leg_capacity(self.robot))
         if action == "pd" and self.robot.pd is None:
             raise ValueError(f"action 'pd' needs PD gains: robot card {self.robot.card_path or self.robot.name} "
                              f"has no field 'pd' (pd: {{kp, kd, action_scale}})")
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
-                                       action, observation, start)
+                                       action, observation, start, reference, float(apex_height))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
                             k_rel=k_rel)
         # One reference per (robot, speed, dt): cached by symslip.slip, so resets never recompute it.
         # Episodes start at the apex of cycle 0, so the horizon covers one cycle more than an episode.
-        period = periodic_gait(params, self.config.speed).period
+        period = periodic_gait(params, self.config.speed, apex_height=apex_height).period
         horizon = (max_episode_steps + int(np.ceil(period / self.dt)) + 1) * self.dt
-        self.reference = reference(params, self.config.speed, self.dt, horizon_s=horizon)
+        self.reference = slip_reference(params, self.config.speed, self.dt, horizon_s=horizon, apex_height=apex_height)
         self.bound = make_bound(bound, self.reference, epsilon)
         rs = analyse_robot(self.robot)
         self.symmetry = rs.symmetry()

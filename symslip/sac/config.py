@@ -34,6 +34,7 @@ class SACConfig:
     action: str = "torque"                # "torque" (paper) | "pd": joint PD targets around the card's posture
     observation: str = "paper"            # "paper" | "joint_velocity": the paper's + q̇/q̇_max
     start: str = "apex"                   # "apex" (paper) | "flight": a random flight step of the first cycle
+    reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
@@ -84,7 +85,7 @@ class SACConfig:
         self.modes  # noqa: B018  (raises on a bad mode string)
         from symslip.sac.collector import EXPLORATION
 
-        # action / observation / start are the env's levers: the env checks them when it is built.
+        # action / observation / start / reference are the env's levers: the env checks them when it is built.
         choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto")}
         for name, valid in choices.items():
             if getattr(self, name) not in valid:
