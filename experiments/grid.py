@@ -34,7 +34,7 @@ def run_trial(spec: dict) -> dict:
     import torch
 
     from symslip.analysis.evaluate import evaluate
-    from symslip.sac import SACConfig, train
+    from symslip.sac import preset_config, train
     from symslip.sac.checkpoint import latest_checkpoint
 
     torch.set_num_threads(1)
@@ -42,7 +42,8 @@ def run_trial(spec: dict) -> dict:
     done = run_dir / "eval.json"
     if done.is_file():
         return json.loads(done.read_text())
-    config = SACConfig(**spec["trial"], **spec["overrides"])
+    overrides = dict(spec["overrides"])
+    config = preset_config(overrides.pop("preset", "default"), **spec["trial"], **overrides)
     resume = latest_checkpoint(run_dir) is not None
     train(config, run_dir, resume=resume, progress=False)
     metrics = evaluate(run_dir, episodes=spec["eval_episodes"])
@@ -111,11 +112,12 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
     ap.add_argument("--bounds", nargs="+", default=list(BOUNDS), choices=BOUNDS)
     ap.add_argument("--symmetries", nargs="+", default=list(SYMMETRIES))
     ap.add_argument("--warmup-steps", type=int, default=None)
+    ap.add_argument("--preset", default="default", help="configuration every trial starts from: default or paper")
     ap.add_argument("--eval-episodes", type=int, default=3)
     ap.add_argument("--address", default=None, help="address of an existing Ray cluster (default: run locally)")
     ap.add_argument("--cpus", type=int, default=None, help="local CPUs for parallel trials (default: all)")
     args = ap.parse_args(argv)
-    overrides = {"total_steps": args.steps}
+    overrides = {"total_steps": args.steps, "preset": args.preset}
     if args.warmup_steps is not None:
         overrides["warmup_steps"] = args.warmup_steps
     trials = grid(robot, args.speeds, args.bounds, args.symmetries, range(args.seeds))

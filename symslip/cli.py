@@ -137,7 +137,10 @@ def cmd_demo(args) -> int:
     import numpy as np
 
     from symslip.analysis.evaluate import evaluate
-    from symslip.sac import SACConfig, train
+    import torch
+
+    from symslip.analysis.curves import plot_curves
+    from symslip.sac import preset_config, train
     from symslip.sac.checkpoint import latest_checkpoint
 
     out = args.out
@@ -148,11 +151,16 @@ def cmd_demo(args) -> int:
     cmd_slip(argparse.Namespace(robot="bolt", speed=1.05, apex_height=1.05, k_rel=10.7, control_hz=200.0,
                                 bound="slip", epsilon=None, plot=out / "slip_reference.png", json=False))
     logging.getLogger("torchrl").setLevel(logging.WARNING)
-    config = SACConfig(robot="bolt", speed=1.05, bound="slip", symmetry="equivariant", total_steps=args.steps,
-                       warmup_steps=min(1000, args.steps // 4), seed=0, checkpoint_interval=2000, log_interval=500)
+    torch.set_num_threads(1)
+    config = preset_config("default", robot="bolt", speed=1.05, bound="slip", symmetry="equivariant",
+                           total_steps=args.steps, warmup_steps=min(5000, args.steps // 4), seed=0,
+                           checkpoint_interval=10_000, log_interval=1000, eval_interval=2000,
+                           curriculum_steps=args.steps // 2, time_limit_s=args.time_limit)
     run = out / "bolt_equivariant"
-    print(f"\ntraining equivariant SAC on Bolt at 1.05 m/s for {args.steps} steps -> {run}")
+    print(f"\ntraining equivariant SAC (default preset) on Bolt at 1.05 m/s for {args.steps} steps "
+          f"(at most {args.time_limit:.0f} s) -> {run}")
     train(config, run, resume=latest_checkpoint(run) is not None)
+    plot_curves(run / "metrics.csv", run / "curves.png")
     print("evaluating the trained policy and a random one ...")
     result = evaluate(run, episodes=5, video=out / "gait.gif")
     (out / "eval.json").write_text(json.dumps(result, indent=2))
@@ -297,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the README's main job")
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
-    d.add_argument("--steps", type=int, default=8000, help="training steps (a few minutes on 2 cores)")
+    d.add_argument("--steps", type=int, default=40_000, help="training env steps")
+    d.add_argument("--time-limit", type=float, default=170.0, help="training wall-clock cap [s]")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")

@@ -31,6 +31,12 @@ def plot_curves(metrics_csv: Path, out: Path, window: int = 20) -> Path:
             ax.legend(loc="lower right")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    evals = Path(metrics_csv).with_name("eval.csv")
+    if evals.is_file():  # the trainer's periodic deterministic evaluation, when it ran one
+        rows = np.genfromtxt(evals, delimiter=",", names=True, ndmin=1)
+        if rows.size:
+            axes[1].plot(rows["step"], rows["length"], "k.-", lw=1, label="deterministic eval")
+            axes[1].legend(loc="upper left")
     axes[-1].set_xlabel("env steps")
     axes[0].set_title(Path(metrics_csv).parent.name)
     fig.tight_layout()

@@ -99,7 +99,9 @@ def run_meta(env: gym.Env, config: SACConfig) -> dict:
     """What a checkpoint must agree on with the run that loads it."""
     sym = env.unwrapped.symmetry
     robot = getattr(env.unwrapped, "robot", None)
-    return {"robot": robot.name if robot is not None else config.robot, "obs_dim": sym.obs_layout.size,
+    # A robot env names its robot; any other env its gymnasium id (config.robot only describes symslip envs).
+    name = robot.name if robot is not None else env.spec.id if env.spec is not None else config.robot
+    return {"robot": name, "obs_dim": sym.obs_layout.size,
             "act_dim": sym.action_layout.size, "equivariant": "equivariant" in config.modes,
             "hidden": list(config.hidden)}
 
