@@ -144,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=1, help="runs trained at the same time")
     p.add_argument("--final-episodes", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="smoke size: 1 seed, 90 s, default vs paper")
+    p.add_argument("--summarise-only", action="store_true",
+                   help="train nothing; summarise the finished runs (policy.pt) of the given variants and seeds")
     p.add_argument("--out", type=Path, default=Path("runs/time_to_run"))
     args = p.parse_args(argv)
     if args.quick:
@@ -155,14 +157,16 @@ def main(argv: list[str] | None = None) -> int:
               "checkpoint_interval": 50_000}
     jobs = [(args.out / label / f"seed{seed}", preset, {**fields, "seed": seed})
             for label, preset, fields in variants for seed in range(args.first_seed, args.first_seed + args.seeds)]
-    with ThreadPoolExecutor(args.jobs) as pool:
-        for future in [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]:
-            future.result()
+    if not args.summarise_only:
+        with ThreadPoolExecutor(args.jobs) as pool:
+            for future in [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]:
+                future.result()
     summary = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "budget_s": args.budget_s,
                "jobs": args.jobs, "command": " ".join(sys.argv), "variants": {}}
     for (label, _, _), group in zip(variants, np.array_split(np.arange(len(jobs)), len(variants))):
+        done = [i for i in group if (jobs[i][0] / "policy.pt").is_file()]
         summary["variants"][label] = {str(jobs[i][2]["seed"]): summarise(jobs[i][0], args.final_episodes)
-                                      for i in group}
+                                      for i in done}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     md = table(summary)
     (args.out / "summary.md").write_text(md + "\n")
