@@ -33,17 +33,10 @@ def parse_variant(text: str) -> tuple[str, str, dict]:
     label, sep, rest = text.partition("=")
     if not sep or not rest:
         raise ValueError(f"--variant expects LABEL=PRESET[,field=value...], got {text!r}")
+    from symslip.cli import parse_set
+
     preset, *items = rest.split(",")
-    fields = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"--variant {label}: expected field=value, got {item!r}")
-        try:
-            fields[key] = json.loads(value)
-        except json.JSONDecodeError:
-            fields[key] = value
-    return label, preset, fields
+    return label, preset, parse_set(items, f"--variant {label}")
 
 
 def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:

@@ -188,13 +188,13 @@ _TRAIN_FLAGS = {"robot": "robot", "speed": "speed", "bound": "bound", "epsilon":
                 "symmetry": "symmetry", "steps": "total_steps", "seed": "seed"}
 
 
-def _parse_set(items: list[str]) -> dict:
-    """--set key=value pairs (values parsed as JSON when they are, else kept as strings)."""
+def parse_set(items: list[str], what: str = "--set") -> dict:
+    """key=value pairs (values parsed as JSON when they are, else kept as strings)."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            raise ValueError(f"--set expects key=value, got {item!r}")
+            raise ValueError(f"{what} expects key=value, got {item!r}")
         try:
             out[key] = json.loads(value)
         except json.JSONDecodeError:
@@ -214,7 +214,7 @@ def cmd_train(args) -> int:
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its buffer-allocation note goes to stdout
     torch.set_num_threads(1)  # the second core is better spent on the envs (DESIGN.md, "Speed")
     given = {field: getattr(args, flag) for flag, field in _TRAIN_FLAGS.items() if getattr(args, flag) is not None}
-    given.update(_parse_set(args.set))
+    given.update(parse_set(args.set))
     if args.resume is not None:
         if args.preset is not None:
             raise ValueError("train: --preset starts a new run; a resumed run keeps its own config")

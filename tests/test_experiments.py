@@ -45,3 +45,25 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     assert "curves_bolt_1.05.png" in text and (page.parent / "curves_bolt_1.05.png").is_file()
     assert (page.parent / "cost_of_transport.png").is_file()
     assert "with-SLIP, equivariant" in text and "without-SLIP, loss+augment" in text
+
+
+def load_time_to_run():
+    spec = importlib.util.spec_from_file_location("time_to_run", ROOT / "experiments" / "time_to_run.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_time_to_run_reads_first_crossings_and_variants(tmp_path):
+    ttr = load_time_to_run()
+    assert ttr.parse_variant("eq=default,symmetry=equivariant,n_envs=4") == \
+        ("eq", "default", {"symmetry": "equivariant", "n_envs": 4})
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "eval.csv").write_text("step,wall_s,length,min_length,max_length,return\n"
+                                  "5000,10,40,30,50,1\n10000,20,120,90,150,2\n15000,30,90,80,100,2\n"
+                                  "20000,40,260,200,300,3\n")
+    rows = ttr.eval_rows(run)
+    assert ttr.first_reach(rows, 100) == {"step": 10000, "wall_s": 20.0}
+    assert ttr.first_reach(rows, 250) == {"step": 20000, "wall_s": 40.0}  # the dip at 15k does not reset it
+    assert ttr.first_reach(rows, 500) is None
