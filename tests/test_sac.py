@@ -266,6 +266,9 @@ def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
     assert (tmp_path / "straight" / "metrics.csv").read_text() == (tmp_path / "killed" / "metrics.csv").read_text()
     evals = [[{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(open(run / "eval.csv"))]
              for run in (tmp_path / "straight", tmp_path / "killed")]
+    with open(tmp_path / "straight" / "metrics.csv") as f:
+        numbers = [int(r["episode"]) for r in csv.DictReader(f) if r["episode"]]
+    assert len(numbers) == len(set(numbers))  # every episode (hence every reset seed) is new, across checkpoints
     interval = config().eval_interval
     assert evals[0] == evals[1] and len(evals[0]) == (config().total_steps // interval if interval else 0)
 

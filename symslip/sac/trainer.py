@@ -236,11 +236,12 @@ class Trainer:
     def _restart(self) -> None:
         """Restart the collector at the next episode number (see module docstring)."""
         self.collector.restart(self.episode)
-        self.episode += len(self.collector)
+        self.episode = self.collector.next_episode
 
     def _checkpoint(self, t0: float) -> float:
         """Cut the running episodes, save, restart the collector; returns the new timer origin."""
         self._log_episodes(self.collector.cut())
+        self.episode = self.collector.next_episode  # episodes started since the last restart included
         self.elapsed += time.perf_counter() - t0
         self._save()
         self._restart()
