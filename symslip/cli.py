@@ -306,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the README's main job")
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     d.add_argument("--steps", type=int, default=40_000, help="training env steps")
-    d.add_argument("--time-limit", type=float, default=170.0, help="training wall-clock cap [s]")
+    d.add_argument("--time-limit", type=float, default=150.0, help="training wall-clock cap [s]")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
