@@ -160,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         done = [i for i in group if (jobs[i][0] / "policy.pt").is_file()]
         summary["variants"][label] = {str(jobs[i][2]["seed"]): summarise(jobs[i][0], args.final_episodes)
                                       for i in done}
+    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     md = table(summary)
     (args.out / "summary.md").write_text(md + "\n")
