@@ -10,10 +10,11 @@ still clipped at the limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival 
 space-time bound and r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped
 at 0; τ the mean torque applied over the control step). Episodes start at the reference apex
 (``start="apex"``, paper) or at a uniformly drawn flight step of the first cycle where the
-nominal posture's feet clear the ground (``start="flight"``). ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex
-1.05 r0) by the member of the orbit family at the same speed whose stance force per leg is closest to
-what the legs' actuators can give (:func:`symslip.slip.feasible_reference_params`) — a deviation
-from the paper, documented as such.
+nominal posture's feet clear the ground (``start="flight"``; the apex alone when none does).
+``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex 1.05 r0) by the member
+of the orbit family at the same speed whose stance force per leg is closest to what the legs'
+actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
+its stiffer leg also narrows the bound, whose widths scale with the reference's velocity swings.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from symslip.envs.simulation import SimConfig, Simulation
-from symslip.groups import Field, Symmetry, analyse_robot, mirror_state
+from symslip.groups import Field, FieldLayout, Symmetry, analyse_robot, mirror_state
 from symslip.robots import Robot, load_robot
 from symslip.robots.capacity import leg_capacity
 from symslip.slip import DEFAULT_APEX_HEIGHT, SlipParams, feasible_reference_params, make_bound, periodic_gait
@@ -105,7 +106,7 @@ class LocomotionEnv(gym.Env):
         self.symmetry = rs.symmetry()
         if observation == "joint_velocity":
             layout = self.symmetry.obs_layout
-            layout = type(layout)(layout.group, [*layout.fields, Field("qdot", rs.parts.joints)], layout.name)
+            layout = FieldLayout(layout.group, [*layout.fields, Field("qdot", rs.parts.joints)], layout.name)
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
         self.layout = self.symmetry.obs_layout
@@ -131,7 +132,7 @@ class LocomotionEnv(gym.Env):
 
     def _flight_starts(self, cycle_steps: int) -> np.ndarray:
         """Flight steps of cycle 0 (φ < π) where the nominal posture with the CoM on the reference
-        keeps every foot above the ground."""
+        keeps every foot above the ground (the apex alone when there is none)."""
         steps = [k for k in range(cycle_steps) if self.reference.phase[k] < np.pi
                  and self.sim.foot_clearance(self._posed(self.robot.neutral_q(), self.reference.state[k])) > 0.0]
         return np.array(steps if steps else [self._apex_step])
