@@ -237,3 +237,24 @@ def test_unknown_lever_and_missing_pd_gains_are_named():
         make_env("bolt", observation="vision")
     with pytest.raises(ValueError, match="no field 'pd'"):
         make_env("solo12", speed=0.6, action="pd")
+
+
+def test_feasible_reference_is_the_searched_orbit_at_the_same_speed():
+    from symslip.robots.capacity import leg_capacity
+    from symslip.slip import feasible_reference_params
+
+    env = make_env("solo", speed=0.96, reference="feasible")
+    u = env.unwrapped
+    robot = u.robot
+    k_rel, apex = feasible_reference_params(robot.mass, robot.r0, robot.n_stance_legs, 0.96, leg_capacity(robot))
+    assert (u.config.k_rel, u.config.apex_height) == (k_rel, apex) and k_rel != 10.7
+    ref = u.reference
+    assert ref.params.k_rel == k_rel
+    from symslip.slip import periodic_gait
+
+    gait = periodic_gait(ref.params, 0.96, apex_height=apex)
+    cycles = 4 * int(round(gait.period / u.dt))
+    assert abs(np.mean(ref.state[:cycles, 3]) - 0.96) < 0.02  # still the task's speed over whole cycles
+    obs, info = env.reset(seed=0)
+    assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
+    env.close()
