@@ -71,31 +71,37 @@ def first_reach(rows: list[dict], threshold: int) -> dict | None:
 
 def summarise(run: Path, final_eval_episodes: int) -> dict:
     from symslip.analysis.evaluate import evaluate
+    from symslip.analysis.report import gait_properties
 
     rows = eval_rows(run)
     result = evaluate(run, episodes=final_eval_episodes)
+    gait = gait_properties(run)  # one deterministic rollout: periodicity, limb coordination, profiles
     return {"run": str(run), "evals": len(rows), "last_step": int(rows[-1]["step"]) if rows else 0,
             "last_wall_s": rows[-1]["wall_s"] if rows else 0.0,
             "best_length": max((r["length"] for r in rows), default=0.0),
             "reach": {str(t): first_reach(rows, t) for t in THRESHOLDS},
             "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport",
-                                             "symmetry_error", "episode_lengths")}}
+                                             "symmetry_error", "episode_lengths")},
+            "gait": gait["properties"], "profile": gait["profile"]}
 
 
 def table(summary: dict) -> str:
     """Markdown: one row per variant and seed, time-to-threshold as 'steps / seconds'."""
     head = "| variant | seed | " + " | ".join(f"→{t}" for t in THRESHOLDS) + \
-        " | best eval length | final eval length | forward speed | CoT | trained |"
-    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 7)]
+        " | best eval length | final eval length | forward speed | CoT | gait | periodicity z / ẋ | trained |"
+    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 9)]
     for label, seeds in summary["variants"].items():
         for seed, s in seeds.items():
             reach = [f"{r['step'] / 1e3:.0f}k / {r['wall_s'] / 60:.1f} min" if r else "—"
                      for r in (s["reach"][str(t)] for t in THRESHOLDS)]
             f = s["final"]
             cot = "—" if f["cost_of_transport"] is None else f"{f['cost_of_transport']:.2f}"
+            g = s["gait"]
+            per = (f"{g['periodicity_z']:.2f} / {g['periodicity_xdot']:.2f}" if "periodicity_z" in g
+                   else "— (under one cycle + 20 steps)")
             lines.append(f"| {label} | {seed} | " + " | ".join(reach) +
                          f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {f['forward_speed']:.2f} | {cot} "
-                         f"| {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
+                         f"| {g.get('gait', '—')} | {per} | {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
     return "\n".join(lines)
 
 
