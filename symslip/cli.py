@@ -244,7 +244,8 @@ def cmd_eval(args) -> int:
     from symslip.analysis.evaluate import evaluate
 
     overrides = {k: v for k, v in (("robot", args.robot), ("speed", args.speed)) if v is not None}
-    result = evaluate(args.run, episodes=args.episodes, video=args.video, **overrides)
+    episode = args.video_episode if args.video_episode == "longest" else int(args.video_episode)
+    result = evaluate(args.run, episodes=args.episodes, video=args.video, video_episode=episode, **overrides)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
@@ -330,6 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("run", type=Path, help="run folder (its policy.pt or latest checkpoint) or a .pt file")
     e.add_argument("--episodes", type=int, default=5, help="deterministic episodes (default 5)")
     e.add_argument("--video", type=Path, help="write a video of the first episode (.mp4 needs imageio-ffmpeg, else GIF)")
+    e.add_argument("--video-episode", default="0", metavar="K|longest",
+                   help="which episode the video shows: its index (default 0) or 'longest'")
     e.add_argument("--robot", help="evaluate on another robot (rejected unless the policy fits it)")
     e.add_argument("--speed", type=float, help="evaluate at another target speed")
     e.add_argument("--json", action="store_true", help="machine-readable output")

@@ -246,6 +246,10 @@ def test_evaluate_reports_metrics_symmetry_error_and_video(toy_run, tmp_path):
     assert result["forward_speed"] == pytest.approx(0.5)
     assert result["cost_of_transport"] > 0 and result["symmetry_error"] > 1e-3  # a plain MLP is not symmetric
     assert result["video"].endswith((".mp4", ".gif")) and (tmp_path / result["video"]).stat().st_size > 0
+    longest = evaluate(out, episodes=3, video=tmp_path / "longest.gif", env_fn=toy_env(), video_episode="longest")
+    assert longest["video_episode"] == int(np.argmax(longest["episode_lengths"]))
+    with pytest.raises(ValueError, match="video_episode 5 is not one of the 3 episodes"):
+        evaluate(out, episodes=3, video=tmp_path / "bad.gif", env_fn=toy_env(), video_episode=5)
     eq = tmp_path / "eq"
     train(small_config(total_steps=250, symmetry="equivariant"), eq, env_fn=toy_env(), progress=False)
     assert evaluate(eq, episodes=1, env_fn=toy_env())["symmetry_error"] < 1e-5

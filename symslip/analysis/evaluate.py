@@ -56,7 +56,8 @@ def _write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
 
 @torch.no_grad()
 def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int = 25,
-             env_fn: EnvFactory | None = None, seed: int = EVAL_SEED, **overrides) -> dict:
+             env_fn: EnvFactory | None = None, seed: int = EVAL_SEED, video_episode: int | str = 0,
+             **overrides) -> dict:
     """Run ``episodes`` deterministic episodes (action tanh(μ(s))) of the policy in ``run``.
 
     ``run``: a run folder (its policy.pt, else its latest checkpoint) or one such file.
@@ -65,7 +66,9 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
     Returns means over episodes of episode_length, return, forward_speed (mean CoM ẋ, m/s), and
     cost_of_transport = Σ power·dt / (m g · distance travelled) over all episodes (None when the
     robot did not move forward), plus symmetry_error (see :func:`symslip.sac.symmetry.symmetry_error`)
-    over the visited states, and ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked.
+    over the visited states, and ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked:
+    of episode ``video_episode`` (an index, or ``"longest"``: the episodes are then run once more to
+    render the longest; every episode is deterministic, so it is the same episode).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -75,15 +78,13 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
         actor = load_actor(path, env, config, state)
         dt, mass = env.unwrapped.dt, env.unwrapped.robot.mass
         every = max(1, round(1.0 / (fps * dt)))
-        lengths, returns, speeds, frames, visited = [], [], [], [], []
+        lengths, returns, speeds, visited = [], [], [], []
         energy = distance = 0.0
         for k in range(episodes):
             obs, info = env.reset(seed=episode_seed(seed, k))
             x0 = info["com_state"][0] if "com_state" in info else None
             ep_speed, ep_return, done, t = [], 0.0, False, 0
             while not done:
-                if video and k == 0 and t % every == 0:
-                    frames.append(env.render())
                 visited.append(obs)
                 mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
                 obs, reward, terminated, truncated, info = env.step(torch.tanh(mean).numpy())
@@ -105,7 +106,19 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
                   "symmetry_error": symmetry_error(actor, env.unwrapped.symmetry, states),
                   "episode_lengths": lengths, "returns": returns}
         if video:
+            k = int(np.argmax(lengths)) if video_episode == "longest" else int(video_episode)
+            if not 0 <= k < episodes:
+                raise ValueError(f"video_episode {video_episode!r} is not one of the {episodes} episodes")
+            frames, done, t = [], False, 0
+            obs, _ = env.reset(seed=episode_seed(seed, k))
+            while not done:
+                if t % every == 0:
+                    frames.append(env.render())
+                mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
+                obs, _, terminated, truncated, _ = env.step(torch.tanh(mean).numpy())
+                done, t = terminated or truncated, t + 1
             result["video"] = str(_write_video(frames, Path(video), fps))
+            result["video_episode"] = k
         return result
     finally:
         env.close()
