@@ -266,14 +266,16 @@ class Trainer:
         if self.checkpoint_path is None:
             self._save()
         self._restart()
+        eps_now = None
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
                    dynamic_ncols=True, desc=f"{self.meta['robot']} {cfg.symmetry}")
         try:
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
-                if eps is not None:
+                if eps is not None and eps != eps_now:  # constant once the curriculum has ended
                     for env in collector.envs:
                         env.unwrapped.set_epsilon(eps)
+                    eps_now = eps
                 if self.step < cfg.warmup_steps:
                     actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
                 else:
