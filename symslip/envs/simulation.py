@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from symslip.groups import RobotSymmetry, frame_partners
+from symslip.robots import mesh_path
 
 
 _libc = ctypes.CDLL(None)
@@ -69,17 +70,6 @@ class SimConfig:
     foot_radius: float = 0.017
     friction: float = 1.0
     gravity: float = 9.81
-
-
-def _resolve_package_uri(uri: str, urdf_dir: Path) -> str:
-    """``package://pkg/rest`` → an absolute path found by walking up from the URDF's folder."""
-    if not uri.startswith("package://"):
-        return uri if Path(uri).is_absolute() else str((urdf_dir / uri).resolve())
-    rest = uri[len("package://"):]
-    for parent in (urdf_dir, *urdf_dir.parents):
-        if (parent / rest).exists():
-            return str(parent / rest)
-    return uri
 
 
 @lru_cache(maxsize=16)
@@ -160,7 +150,7 @@ def simulation_urdf(rs: RobotSymmetry, foot_radius: float) -> Path:
     _symmetrize_inertials(root, rs)
     base_half = base_half_extents(urdf_path)
     for mesh in root.iter("mesh"):
-        mesh.set("filename", _resolve_package_uri(mesh.get("filename", ""), urdf_path.parent))
+        mesh.set("filename", str(mesh_path(mesh.get("filename", ""), urdf_path.parent)))  # checked at load
     child_links = {j.find("child").get("link") for j in root.iter("joint")}
     base = [link for link in root.iter("link") if link.get("name") not in child_links]
     for link in root.iter("link"):

@@ -7,9 +7,10 @@ from symslip.robots.robot import (
     example_robot_data_dir,
     known_robots,
     load_robot,
+    mesh_path,
     robot_from_card,
     robot_from_urdf,
 )
 
 __all__ = ["Limits", "PDGains", "Robot", "RobotError", "example_robot_data_dir", "known_robots", "load_robot",
-           "robot_from_card", "robot_from_urdf"]
+           "mesh_path", "robot_from_card", "robot_from_urdf"]

@@ -111,7 +111,7 @@ def _resolve_urdf(urdf: str, card_path: Path | None) -> Path:
     raise RobotError(f"URDF not found: {urdf!r} (looked in: {', '.join(str(c) for c in candidates)})")
 
 
-def _mesh_path(uri: str, urdf_dir: Path) -> Path | None:
+def mesh_path(uri: str, urdf_dir: Path) -> Path | None:
     """The file a URDF mesh URI names (``package://pkg/…`` found by walking up from the URDF's folder,
     then in the installed example-robot-data's share folder)."""
     if uri.startswith("package://"):
@@ -140,7 +140,7 @@ def check_urdf(path: Path) -> None:
                          "(symslip analyses floating-base robots)")
     for mesh in root.iter("mesh"):
         uri = mesh.get("filename", "")
-        if _mesh_path(uri, path.parent) is None:
+        if mesh_path(uri, path.parent) is None:
             raise RobotError(f"{path}: mesh file not found: {uri!r}")
 
 
