@@ -44,7 +44,7 @@ class FieldLayout:
         self.slices = {f.name: slice(int(a), int(b)) for f, a, b in zip(fields, starts[:-1], starts[1:])}
         self.size = int(starts[-1])
         self._matrices = [scipy.linalg.block_diag(*(f.rep(g) for f in fields)) for g in group.elements]
-        self._gathers = [_as_signed_permutation(M) for M in self._matrices]
+        self._gathers = [as_signed_permutation(M) for M in self._matrices]
         self._torch: dict = {}
 
     @cached_property
@@ -93,7 +93,7 @@ class FieldLayout:
                 for f in self.fields]
 
 
-def _as_signed_permutation(M: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def as_signed_permutation(M: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(src, sign) with (M x)[r] = sign[r] x[src[r]] when M is a signed permutation, else None."""
     src = np.argmax(np.abs(M), axis=1)
     sign = M[np.arange(len(M)), src]

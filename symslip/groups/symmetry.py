@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 from escnn import group as eg
 
-from symslip.groups.layout import Field, FieldLayout
+from symslip.groups.layout import Field, FieldLayout, as_signed_permutation
 from symslip.groups.reflections import Reflection, Rejection, find_reflections
 from symslip.groups.representations import (ReflectionGroup, abstract_group, finite_group, reflection_group,
                                             representation, signed_permutation_matrix)
@@ -92,8 +92,7 @@ class Symmetry:
                     raise ValueError(f"{what} matrix of generator {names[k]!r} is not orthogonal")
                 if not np.allclose(M @ M, np.eye(d), atol=1e-9):
                     raise ValueError(f"{what} matrix of generator {names[k]!r} is not an involution (M·M ≠ I)")
-                if what == "action" and not (np.all(np.isin(M, (-1.0, 0.0, 1.0))) and
-                                             np.all(np.abs(M).sum(axis=0) == 1)):
+                if what == "action" and as_signed_permutation(M) is None:
                     raise ValueError(f"action matrix of generator {names[k]!r} is not a signed permutation")
             if len(mats) == 2 and not np.allclose(mats[0] @ mats[1], mats[1] @ mats[0], atol=1e-9):
                 raise ValueError(f"{what} matrices of {names[0]!r} and {names[1]!r} do not commute")
@@ -125,8 +124,7 @@ class Symmetry:
         fields = []
         for name, rep in (("obs", obs), ("action", action)):
             mats = [np.asarray(rep(g), dtype=float) for g in group.elements]
-            if name == "action" and any(not (np.allclose(np.abs(M), np.round(np.abs(M)), atol=1e-9) and
-                                              np.allclose(np.abs(M).sum(axis=0), 1)) for M in mats):
+            if name == "action" and any(as_signed_permutation(M) is None for M in mats):
                 raise ValueError(f"the action representation {rep.name!r} is not a signed permutation")
             mats = [np.round(M) if name == "action" else M for M in mats]
             fields.append(FieldLayout(group, [Field(name, representation(group, mats, rep.name))], name))
