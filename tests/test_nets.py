@@ -178,6 +178,21 @@ def test_actor_and_critic_symmetry_at_init_and_after_training(reps):
         assert critic(obs, act).std() > 1e-3
 
 
+
+def test_layer_norm_critic_stays_invariant_and_exports(reps):
+    """LayerNorm (no affine) on the regular-representation hidden features keeps the critic invariant."""
+    torch.manual_seed(0)
+    obs, act = data(reps)
+    critic = InvariantCritic(reps["obs_rep"], reps["act_rep"], layer_norm=True)
+    assert sum(isinstance(m, nn.LayerNorm) for m in critic.modules()) == 2
+    train_steps(EquivariantActor(reps["obs_rep"], reps["act_rep"], reps["std_rep"]), critic, obs, act, steps=3)
+    assert critic_error(critic, reps, obs, act) < TOL
+    plain = MLPCritic(reps["S"].shape[1], reps["A"].shape[1], layer_norm=True)
+    assert critic_error(plain, reps, obs, act) > 1e-2
+    for net in (critic, plain):
+        with torch.no_grad():
+            assert (export(net)(obs, act) - net(obs, act)).abs().max() < 1e-5
+
 def test_plain_mlp_violates_symmetry(reps):
     torch.manual_seed(0)
     obs_dim, act_dim = reps["S"].shape[1], reps["A"].shape[1]

@@ -200,6 +200,22 @@ def test_sac_update_every_mode(mode):
         assert symmetry_error(agent.actor, sym, obs) < 1e-5
 
 
+
+def test_sac_update_uses_the_batch_discount_of_n_step_transitions():
+    """A ``discount`` field of γ everywhere gives SAC's one-step update exactly; another discount does not."""
+    sym = robot_symmetry(load_robot("bolt"))
+    B = 32
+    base = dict(obs=torch.randn(B, 24), action=torch.rand(B, 6) * 2 - 1, reward=torch.rand(B),
+                next_obs=torch.randn(B, 24), done=torch.zeros(B))
+    results = []
+    for discount in (None, 0.995, 0.5):
+        torch.manual_seed(0)
+        agent = SACAgent(*make_networks(sym, False, (16, 16)))
+        fields = base if discount is None else {**base, "discount": torch.full((B,), discount)}
+        torch.manual_seed(1)
+        results.append(sac_update(agent, TensorDict(fields, batch_size=[B]), 0.995, 0.005, -6.0)["q_loss"])
+    assert results[0] == results[1] and results[0] != results[2]
+
 # -- training, resume, failure modes (toy env) ------------------------------------------------------------
 
 def random_policy_length(env_fn, config, episodes=20):
@@ -285,8 +301,60 @@ def test_resume_after_kill_is_bit_identical(tmp_path):
 
 def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path):
     config = lambda: small_config(total_steps=600, symmetry="equivariant", n_envs=3, utd_ratio=0.5,  # noqa: E731
-                                  exploration="pink", eval_interval=150)
+                                  exploration="pink", eval_interval=150, n_step=3, critic_norm="layer")
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
+
+
+def test_n_step_returns_match_a_direct_sum_and_lose_no_transition():
+    """Every one-step transition comes out exactly once, with R = Σ_{j<k} γ^j r_{t+j}, s' = s_{t+k},
+    discount γ^k, k = n unless the episode ended (terminated: done=1; truncated or cut: done=0)."""
+    from symslip.sac.nstep import NStepReturns
+
+    rng = np.random.default_rng(0)
+    n, gamma, n_envs, steps = 3, 0.9, 2, 60
+    windows = NStepReturns(n_envs, n, gamma)
+    # per env: a stream of (obs id, reward, terminated, ended); obs k+1 is the successor of obs k
+    streams = [[], []]
+    out = []
+    obs_id = np.zeros(n_envs)
+    for t in range(steps):
+        r = rng.uniform(size=n_envs)
+        ended = rng.uniform(size=n_envs) < 0.15
+        term = ended & (rng.uniform(size=n_envs) < 0.5)
+        obs = np.stack([obs_id, obs_id], 1)
+        nxt = obs + 1
+        for i in range(n_envs):
+            streams[i].append((obs_id[i], r[i], term[i], ended[i]))
+        rows = windows.push(obs, obs[:, :1], r, nxt, term, ended)
+        if rows is not None:
+            out += [(o[0], a, ret, no[0], d, disc) for o, a, ret, no, d, disc in
+                    zip(rows["obs"], rows["action"], rows["reward"], rows["next_obs"], rows["done"], rows["discount"])]
+        obs_id = np.where(ended, obs_id + 1000, obs_id + 1)  # a reset jumps to new ids
+    rows = windows.flush(np.stack([obs_id, obs_id], 1))
+    out += [(o[0], a, ret, no[0], d, disc) for o, a, ret, no, d, disc in
+            zip(rows["obs"], rows["action"], rows["reward"], rows["next_obs"], rows["done"], rows["discount"])]
+    expected = []
+    for stream in streams:
+        for t, (o, _, _, _) in enumerate(stream):
+            ret, k, done = 0.0, 0, 0.0
+            while k < n and t + k < len(stream):
+                _, r_k, term_k, ended_k = stream[t + k]
+                ret += gamma ** k * r_k
+                k += 1
+                if ended_k:
+                    done = float(term_k)
+                    break
+            expected.append((o, ret, o + k, done, gamma ** k))
+    got = sorted((o, ret, no, d, disc) for o, _, ret, no, d, disc in out)
+    assert len(got) == len(expected) == n_envs * steps
+    np.testing.assert_allclose(np.array(got), np.array(sorted(expected)), rtol=1e-5)
+
+    one = NStepReturns(1, 1, gamma)  # n = 1: SAC's own transitions, discount γ
+    rows = one.push(np.ones((1, 2)), np.ones((1, 1)), np.array([0.5]), np.zeros((1, 2)), np.array([True]),
+                    np.array([True]))
+    assert rows["reward"][0] == 0.5 and rows["done"][0] == 1.0 and rows["discount"][0] == np.float32(gamma)
+    with pytest.raises(ValueError, match="n >= 1"):
+        NStepReturns(1, 0, gamma)
 
 
 def test_collector_gives_the_transitions_of_single_envs():
@@ -312,7 +380,7 @@ def test_collector_gives_the_transitions_of_single_envs():
             assert np.array_equal(batch.obs[i], obs[i])
             o, r, term, trunc, _ = singles[i].step(actions[t, i])
             assert np.array_equal(batch.next_obs[i], o) and batch.reward[i] == np.float32(r)
-            assert batch.terminated[i] == term
+            assert batch.terminated[i] == term and batch.ended[i] == (term or trunc)
             obs[i] = o
             if term or trunc:
                 finished.append(starts[i])
@@ -351,6 +419,10 @@ def test_presets_and_bad_values_are_named():
         SACConfig(exploration="ou")
     with pytest.raises(ValueError, match="n_envs"):
         SACConfig(n_envs=0)
+    with pytest.raises(ValueError, match="n_step"):
+        SACConfig(n_step=0)
+    with pytest.raises(ValueError, match="critic_norm = 'batch'; valid: 'none', 'layer'"):
+        SACConfig(critic_norm="batch")
 
 
 def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):

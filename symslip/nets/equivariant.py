@@ -310,11 +310,12 @@ def common_group(*reps: Representation) -> Group:
 
 
 def equivariant_mlp(in_rep: RepLike, out_rep: RepLike, group: Group,
-                    hidden: Sequence[int]) -> nn.Sequential:
+                    hidden: Sequence[int], layer_norm: bool = False) -> nn.Sequential:
     """ρ_in → ρ_out equivariant MLP whose hidden layers are copies of the regular representation
     of `group` (ReLU is pointwise, so it commutes with their permutations): EquivariantLinear
-    layers, RegularLinear between hidden layers where it applies. ValueError if a width is not
-    divisible by |G|."""
+    layers, RegularLinear between hidden layers where it applies. ``layer_norm``: LayerNorm without
+    affine parameters before each ReLU (it commutes with permutations too). ValueError if a width
+    is not divisible by |G|."""
     order = group.order()
     for width in hidden:
         if width % order:
@@ -326,6 +327,8 @@ def equivariant_mlp(in_rep: RepLike, out_rep: RepLike, group: Group,
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(reps[:-1], reps[1:])):
         if i:
+            if layer_norm:
+                layers.append(nn.LayerNorm(hidden[i - 1], elementwise_affine=False))
             layers.append(nn.ReLU())
         if 0 < i < len(copies) and fourier_diagonal(group):
             layers.append(RegularLinear(group, copies[i - 1], copies[i]))

@@ -8,7 +8,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 
 
 class Replay:
-    """Uniform replay of (obs, action, reward, next_obs, done) transitions.
+    """Uniform replay of (obs, action, reward, next_obs, done[, discount]) transitions.
 
     ``state_dict`` holds only the filled part of the storage, the writer cursor and the sampler's
     generator state, so a restored buffer samples exactly what the original would have.
@@ -30,11 +30,15 @@ class Replay:
                                done=torch.tensor(float(done))))
 
     def add_batch(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray,
-                  done: np.ndarray) -> None:
-        """Add N transitions at once (rows in order, as N calls of :meth:`add` would)."""
+                  done: np.ndarray, discount: np.ndarray | None = None) -> None:
+        """Add N transitions at once (rows in order, as N calls of :meth:`add` would). ``discount``
+        (the bootstrap factor γ^k of n-step transitions) is stored only when given; a buffer holds
+        transitions of one kind."""
         f32 = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32))  # noqa: E731
-        self.rb.extend(TensorDict(obs=f32(obs), action=f32(action), reward=f32(reward), next_obs=f32(next_obs),
-                                  done=f32(done), batch_size=[len(reward)]))
+        fields = dict(obs=f32(obs), action=f32(action), reward=f32(reward), next_obs=f32(next_obs), done=f32(done))
+        if discount is not None:
+            fields["discount"] = f32(discount)
+        self.rb.extend(TensorDict(fields, batch_size=[len(reward)]))
 
     def sample(self) -> TensorDict:
         return self.rb.sample()

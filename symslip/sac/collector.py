@@ -44,6 +44,7 @@ class Batch:
     reward: np.ndarray
     next_obs: np.ndarray
     terminated: np.ndarray
+    ended: np.ndarray  # the env's episode ended at this step (terminated or truncated); it was reset
     finished: list[Episode]
 
 
@@ -109,6 +110,7 @@ class Collector:
         next_obs = np.empty_like(obs)
         reward = np.zeros(len(self), np.float32)
         terminated = np.zeros(len(self), bool)
+        ended = np.zeros(len(self), bool)
         finished = []
         for i, env in enumerate(self.envs):
             o, r, term, trunc, _ = env.step(actions[i])
@@ -117,9 +119,10 @@ class Collector:
             self.length[i] += 1
             self.obs[i] = o
             if term or trunc:
+                ended[i] = True
                 finished.append(Episode(int(self.index[i]), float(self.ret[i]), int(self.length[i]), bool(term)))
                 self._start(i)
-        return Batch(obs, np.asarray(actions, np.float32), reward, next_obs, terminated, finished)
+        return Batch(obs, np.asarray(actions, np.float32), reward, next_obs, terminated, ended, finished)
 
     def close(self) -> None:
         for env in self.envs:

@@ -46,6 +46,7 @@ class SACConfig:
     lr: float = 3e-4
     batch_size: int = 256
     hidden: tuple[int, ...] = (256, 256)
+    critic_norm: str = "none"             # "none" (paper) | "layer": LayerNorm on the critics' hidden layers
     tau: float = 0.005
     init_alpha: float = 0.05             # rewards are in [0, 1]: alpha = 1 lets entropy swamp them early
     target_entropy: float | None = None   # None: −|A|
@@ -53,6 +54,7 @@ class SACConfig:
     warmup_steps: int = 5_000             # uniform random actions, no updates
     utd_ratio: float = 1.0                # gradient updates per env step (may be fractional)
     n_envs: int = 1                       # envs stepped together by the collector (one batched forward)
+    n_step: int = 1                       # n-step returns (1: SAC's one-step target)
     exploration: str = "white"            # "white" (SAC's Gaussian) | "pink": colored noise 1/f^noise_beta
     noise_beta: float = 1.0
     device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
@@ -86,7 +88,9 @@ class SACConfig:
         from symslip.sac.collector import EXPLORATION
 
         # action / observation / start / reference are the env's levers: the env checks them when it is built.
-        choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto")}
+        from symslip.sac.symmetry import CRITIC_NORMS
+
+        choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto"), "critic_norm": CRITIC_NORMS}
         for name, valid in choices.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}; valid: "
@@ -97,7 +101,7 @@ class SACConfig:
                   "utd_ratio": self.utd_ratio > 0, "total_steps": self.total_steps >= 0,
                   "sym_loss_weight": self.sym_loss_weight >= 0, "max_episode_steps": self.max_episode_steps > 0,
                   "log_interval": self.log_interval > 0, "checkpoint_interval": self.checkpoint_interval > 0,
-                  "hidden": len(self.hidden) > 0 and min(self.hidden) > 0, "n_envs": self.n_envs >= 1,
+                  "hidden": len(self.hidden) > 0 and min(self.hidden) > 0, "n_envs": self.n_envs >= 1, "n_step": self.n_step >= 1,
                   "curriculum_steps": self.curriculum_steps >= 0, "eval_interval": self.eval_interval >= 0,
                   "eval_episodes": self.eval_episodes >= 1, "time_limit_s": self.time_limit_s >= 0,
                   "stop_eval_length": self.stop_eval_length >= 0,

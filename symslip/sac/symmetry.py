@@ -18,6 +18,10 @@ from symslip.groups import Symmetry
 from symslip.nets import EquivariantActor, InvariantCritic, MLPActor, MLPCritic
 
 
+CRITIC_NORMS = ("none", "layer")
+"""Critic hidden-layer normalisation: none (the paper's) or LayerNorm (Ball et al. 2023, RLPD)."""
+
+
 class SymmetryLoss:
     """L_sym = w · Σ_g E_s[ ‖μ(s) − ρ_A(g)μ(ρ_S(g)⁻¹s)‖ + ‖σ(s) − |ρ_A(g)|σ(ρ_S(g)⁻¹s)‖ ].
 
@@ -60,15 +64,20 @@ class Augment:
         return TensorDict(out, batch_size=[batch.batch_size[0] * (1 + len(self.others))])
 
 
-def make_networks(symmetry: Symmetry, equivariant: bool, hidden: Sequence[int] = (256, 256)
-                  ) -> tuple[nn.Module, nn.Module, nn.Module]:
-    """(actor, critic1, critic2): equivariant actor + invariant critics, or plain MLPs."""
+def make_networks(symmetry: Symmetry, equivariant: bool, hidden: Sequence[int] = (256, 256),
+                  critic_norm: str = "none") -> tuple[nn.Module, nn.Module, nn.Module]:
+    """(actor, critic1, critic2): equivariant actor + invariant critics, or plain MLPs;
+    ``critic_norm`` "layer" puts LayerNorm on the critics' hidden layers."""
+    if critic_norm not in CRITIC_NORMS:
+        raise ValueError(f"unknown critic_norm {critic_norm!r}; valid: {', '.join(map(repr, CRITIC_NORMS))}")
+    ln = critic_norm == "layer"
     if equivariant:
         return (EquivariantActor(symmetry.obs_rep, symmetry.action_rep, symmetry.std_rep, hidden),
-                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden),
-                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden))
+                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, ln),
+                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, ln))
     obs_dim, act_dim = symmetry.obs_layout.size, symmetry.action_layout.size
-    return MLPActor(obs_dim, act_dim, hidden), MLPCritic(obs_dim, act_dim, hidden), MLPCritic(obs_dim, act_dim, hidden)
+    return (MLPActor(obs_dim, act_dim, hidden), MLPCritic(obs_dim, act_dim, hidden, ln),
+            MLPCritic(obs_dim, act_dim, hidden, ln))
 
 
 @torch.no_grad()

@@ -36,6 +36,7 @@ from symslip.sac.buffer import Replay
 from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint, save_checkpoint
 from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
+from symslip.sac.nstep import NStepReturns
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
 from symslip.sac.update import SACAgent, sac_update
 
@@ -103,7 +104,7 @@ def run_meta(env: gym.Env, config: SACConfig) -> dict:
     name = robot.name if robot is not None else env.spec.id if env.spec is not None else config.robot
     return {"robot": name, "obs_dim": sym.obs_layout.size,
             "act_dim": sym.action_layout.size, "equivariant": "equivariant" in config.modes,
-            "hidden": list(config.hidden)}
+            "hidden": list(config.hidden), "critic_norm": config.critic_norm}
 
 
 class Trainer:
@@ -149,7 +150,7 @@ class Trainer:
 
         modes = config.modes
         torch.manual_seed(config.seed)
-        self.agent = SACAgent(*make_networks(self.symmetry, "equivariant" in modes, config.hidden),
+        self.agent = SACAgent(*make_networks(self.symmetry, "equivariant" in modes, config.hidden, config.critic_norm),
                               lr=config.lr, init_alpha=config.init_alpha, device=self.device)
         # Collection runs on CPU; with a learner elsewhere the collector acts with a CPU copy.
         self.behaviour = self.agent.actor if self.device.type == "cpu" else export(self.agent.actor).cpu()
@@ -157,6 +158,7 @@ class Trainer:
         self.sym_loss = SymmetryLoss(self.symmetry, config.sym_loss_weight) if "loss" in modes else None
         self.buffer = Replay(config.buffer_size, config.batch_size, seed=config.seed + 1)
         self.collector = Collector(envs, config.seed, config.exploration, config.noise_beta, config.max_episode_steps)
+        self.nstep = NStepReturns(len(envs), config.n_step, config.gamma) if config.n_step > 1 else None
         if config.eval_interval:
             self.eval_env = self.env_fn(config)
         self.np_rng = np.random.default_rng(config.seed)
@@ -233,6 +235,18 @@ class Trainer:
             raise TrainingDiverged(f"non-finite loss at step {self.step} (update {self.updates}): "
                                    f"{self.last_stats}; training stopped, {where}")
 
+    def _store(self, batch) -> None:
+        """The collector step's transitions into the replay (through the n-step windows, if any)."""
+        if self.nstep is None:
+            self.buffer.add_batch(batch.obs, batch.action, batch.reward, batch.next_obs, batch.terminated)
+            return
+        self._add_rows(self.nstep.push(batch.obs, batch.action, batch.reward, batch.next_obs, batch.terminated,
+                                       batch.ended))
+
+    def _add_rows(self, rows: dict | None) -> None:
+        if rows is not None:
+            self.buffer.add_batch(**rows)
+
     def _restart(self) -> None:
         """Restart the collector at the next episode number (see module docstring)."""
         self.collector.restart(self.episode)
@@ -240,6 +254,8 @@ class Trainer:
 
     def _checkpoint(self, t0: float) -> float:
         """Cut the running episodes, save, restart the collector; returns the new timer origin."""
+        if self.nstep is not None:  # pending n-step windows end with their cut episodes
+            self._add_rows(self.nstep.flush(self.collector.obs))
         self._log_episodes(self.collector.cut())
         self.episode = self.collector.next_episode  # episodes started since the last restart included
         self.elapsed += time.perf_counter() - t0
@@ -281,7 +297,7 @@ class Trainer:
                 else:
                     actions = collector.policy_actions(self.behaviour)
                 batch = collector.step(actions)
-                self.buffer.add_batch(batch.obs, batch.action, batch.reward, batch.next_obs, batch.terminated)
+                self._store(batch)
                 self.step += n
                 bar.update(n)
                 if self.step >= learning_starts:

@@ -63,6 +63,9 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
     Critics, on the critic batch B_Q = augment(B) (B itself without augmentation)::
 
         y = r + γ (1 − d) [ min_i Q̄_i(s', a') − α log π(a'|s') ],   a' ~ π(·|s')
+
+    (for n-step transitions, r is the discounted n-step return and the batch's ``discount`` = γ^k
+    replaces γ.)
         L_Q = Σ_i E_{B_Q} (Q_i(s, a) − y)²
 
     Actor, on B, with the freshly updated critics::
@@ -84,7 +87,8 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
     with torch.no_grad():
         next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
         q_next = torch.min(*(q(next_obs, next_action) for q in agent.targets)) - alpha * next_logp
-        y = reward + gamma * (1.0 - done) * q_next
+        discount = crit["discount"] if "discount" in crit.keys() else gamma
+        y = reward + discount * (1.0 - done) * q_next
     q_loss = sum(F.mse_loss(q(obs, action), y) for q in agent.critics)
     _step(agent.critic_opt, q_loss)
 
