@@ -234,7 +234,7 @@ def cmd_train(args) -> int:
               f"(from {latest_checkpoint(run_dir)})", file=sys.stderr)
         return 130
     plot_curves(Path(run_dir) / "metrics.csv", Path(run_dir) / "curves.png")
-    print(f"trained {trainer.step} steps, {trainer.episode} episodes -> {run_dir} "
+    print(f"trained {trainer.step} steps, {trainer.collector.next_episode} episodes -> {run_dir} "
           f"(policy.pt, metrics.csv, curves.png, tb/)")
     return 0
 
