@@ -152,7 +152,7 @@ def cmd_demo(args) -> int:
                                 bound="slip", epsilon=None, plot=out / "slip_reference.png", json=False))
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     torch.set_num_threads(1)
-    config = preset_config("default", robot="bolt", speed=1.05, bound="slip", symmetry="equivariant",
+    config = preset_config("default", robot="bolt", speed=1.05, bound="slip",
                            total_steps=args.steps, warmup_steps=min(5000, args.steps // 4), seed=0,
                            checkpoint_interval=10_000, log_interval=1000, eval_interval=2000,
                            curriculum_steps=args.steps // 2, time_limit_s=args.time_limit)
@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--speed", type=float, help="target forward speed, m/s (default 1.05)")
     t.add_argument("--bound", help="episode bound: slip (SLIP space-time bound) or the env's alternatives")
     t.add_argument("--epsilon", type=float, help="bound scale (default: the env's for the bound)")
-    t.add_argument("--symmetry", help="none, loss, augment, equivariant or a '+'-combination (default none)")
+    t.add_argument("--symmetry", help="none, loss, augment, equivariant or a '+'-combination (default: the preset's; paper none, default equivariant)")
     t.add_argument("--steps", type=int, help="total env steps (default 1000000)")
     t.add_argument("--seed", type=int, help="random seed (default 0)")
     t.add_argument("--preset", help=f"whole configuration to start from: {', '.join(PRESETS)} "

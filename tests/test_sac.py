@@ -411,7 +411,7 @@ def test_presets_and_bad_values_are_named():
 
     assert preset_config("paper") == SACConfig(preset="paper")  # the paper preset is SACConfig's defaults
     default = preset_config("default", seed=4)
-    assert default.seed == 4 and default.action == "pd" and default.n_envs > 1
+    assert default.seed == 4 and default.action == "pd" and default.n_envs > 1 and default.symmetry == "equivariant"
     assert set(PRESETS) >= {"paper", "default"}
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default'"):
         preset_config("fast")
@@ -469,7 +469,7 @@ needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.
 def test_short_bolt_training_with_the_default_preset_beats_random_policy(tmp_path):
     from symslip.sac import make_config_env, preset_config
 
-    config = preset_config("default", robot="bolt", symmetry="equivariant", total_steps=6000, warmup_steps=1000,
+    config = preset_config("default", robot="bolt", total_steps=6000, warmup_steps=1000,
                            buffer_size=10_000, seed=0, curriculum_steps=3000)
     train(config, tmp_path / "bolt", progress=False)
     result = evaluate(tmp_path / "bolt", episodes=5)

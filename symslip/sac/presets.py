@@ -7,6 +7,7 @@ from symslip.sac.config import SACConfig
 PRESETS: dict[str, dict] = {
     "paper": {},
     "default": {
+        "symmetry": "equivariant",
         "action": "pd", "observation": "joint_velocity", "start": "flight", "exploration": "pink",
         "n_envs": 8, "utd_ratio": 0.25, "epsilon_start": 1.5, "curriculum_steps": 100_000,
         "eval_interval": 5_000,
