@@ -105,6 +105,31 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+SPREAD_KEYS = ("episode_length", "forward_speed", "cost_of_transport", "periodicity_z", "periodicity_xdot")
+
+
+def spread(summary: dict) -> str:
+    """Markdown: the gait properties of each variant's final policies, mean ± std across its seeds
+    (the paper's claim is that the SLIP bound makes this spread small)."""
+    from symslip.analysis.gait import across_seeds
+
+    head = "| variant | seeds | " + " | ".join(SPREAD_KEYS) + " | contact correlations | gaits |"
+    lines = [head, "|" + "---|" * (len(SPREAD_KEYS) + 4)]
+    for label, seeds in summary["variants"].items():
+        props = [{k: v for k, v in s["gait"].items() if isinstance(v, float)} for s in seeds.values()]
+        if not props:
+            continue
+        stats = across_seeds(props)
+        cells = [(f"{stats[k]['mean']:.3g} ± {stats[k]['std']:.2g}" +
+                  (f" (n={stats[k]['n']})" if stats[k]["n"] < len(props) else "")) if k in stats else "—"
+                 for k in SPREAD_KEYS]
+        corr = ", ".join(f"{k[len('contact_corr_'):]} {v['mean']:+.2f} ± {v['std']:.2f}"
+                         for k, v in stats.items() if k.startswith("contact_corr_")) or "—"
+        gaits = ", ".join(sorted({s["gait"].get("gait", "—") for s in seeds.values()}))
+        lines.append(f"| {label} | {len(props)} | " + " | ".join(cells) + f" | {corr} | {gaits} |")
+    return "\n".join(lines)
+
+
 def plot(summary: dict, out: Path) -> Path:
     import matplotlib
 
@@ -168,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
                                       for i in done}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    md = table(summary)
+    md = table(summary) + "\n\nGait of the final policies across seeds (one deterministic 1 000-step rollout each; " \
+        "—: not measurable, the episode is shorter than one SLIP period + 20 steps):\n\n" + spread(summary)
     (args.out / "summary.md").write_text(md + "\n")
     plot(summary, args.out / "time_to_run.png")
     print(md)

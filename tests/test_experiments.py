@@ -67,3 +67,17 @@ def test_time_to_run_reads_first_crossings_and_variants(tmp_path):
     assert ttr.first_reach(rows, 100) == {"step": 10000, "wall_s": 20.0}
     assert ttr.first_reach(rows, 250) == {"step": 20000, "wall_s": 40.0}  # the dip at 15k does not reset it
     assert ttr.first_reach(rows, 500) is None
+
+
+def test_time_to_run_spread_is_mean_and_std_across_seeds():
+    ttr = load_time_to_run()
+    gait = lambda z, corr, name: {"episode_length": 1000.0, "periodicity_z": z,  # noqa: E731
+                                  "contact_corr_diagonal": corr, "gait": name}
+    summary = {"variants": {"slip": {"0": {"gait": gait(0.8, 0.9, "trot")}, "1": {"gait": gait(0.6, 0.7, "trot")}},
+                            "const": {"0": {"gait": {"episode_length": 40.0}}}}}
+    rows = ttr.spread(summary).splitlines()
+    slip = next(r for r in rows if r.startswith("| slip |"))
+    assert "| 2 | 1e+03 ± 0 |" in slip and "0.7 ± 0.1 |" in slip and "diagonal +0.80 ± 0.10" in slip
+    assert slip.endswith("| trot |")
+    const = next(r for r in rows if r.startswith("| const |"))
+    assert "| 1 | 40 ± 0 | — |" in const and const.endswith("| — |")
