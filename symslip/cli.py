@@ -129,9 +129,14 @@ def cmd_report(args) -> int:
     return 0
 
 
+RUNNING_POLICY = Path(__file__).resolve().parents[1] / "experiments/results/time_to_run_solo_0.96/default_equivariant/seed1/policy.pt"
+"""A committed policy that runs: Solo-8 at 0.96 m/s, default preset, 200k steps / 18 min of training."""
+
+
 def cmd_demo(args) -> int:
     """The main job: symmetry of both robots, Bolt's SLIP reference, a short symmetric SAC run on
-    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video."""
+    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video; then the
+    committed Solo policy (``--policy``) that stays inside its SLIP bound, with its video."""
     import logging
 
     import numpy as np
@@ -141,7 +146,7 @@ def cmd_demo(args) -> int:
 
     from symslip.analysis.curves import plot_curves
     from symslip.sac import preset_config, train
-    from symslip.sac.checkpoint import latest_checkpoint
+    from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -181,6 +186,15 @@ def cmd_demo(args) -> int:
           f"{np.mean(lengths):.1f}), forward speed {result['forward_speed']:.2f} m/s, cost of transport "
           f"{'n/a' if cot is None else f'{cot:.2f}'}, symmetry error {result['symmetry_error']:.1e}")
     print(f"  reward curve {run / 'curves.png'}, gait video {result['video']}, SLIP reference {out / 'slip_reference.png'}")
+    if args.policy is None or not Path(args.policy).is_file():
+        print(f"no committed policy at {args.policy}: skipping the running example")
+        return 0
+    print(f"\nevaluating a committed policy trained longer with the default preset: {args.policy}")
+    ran = evaluate(Path(args.policy), episodes=1, video=out / "running.mp4")
+    (out / "running_eval.json").write_text(json.dumps(ran, indent=2))
+    print(f"  {ran['robot']}: {ran['episode_length']:.0f} steps inside the SLIP bound (of at most "
+          f"{load_checkpoint(Path(args.policy))['config']['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
+          f"{ran['symmetry_error']:.1e}; gait video {ran['video']}")
     return 0
 
 
@@ -308,6 +322,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     d.add_argument("--steps", type=int, default=40_000, help="training env steps")
     d.add_argument("--time-limit", type=float, default=150.0, help="training wall-clock cap [s]")
+    d.add_argument("--policy", type=Path, default=RUNNING_POLICY,
+                   help="a trained policy.pt evaluated (one episode, video) at the end (default: the committed Solo one)")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
