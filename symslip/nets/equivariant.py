@@ -5,9 +5,9 @@ representations are signed permutations (the case for every rep of a reflection 
 on joints, momenta and contacts, and for the regular representation of the hidden features),
 the group acts on the entries of W with signs; an equivariant W is constant (up to sign) on
 every orbit of entries and zero on orbits that contain an entry and its negative. The layer
-therefore stores exactly one free parameter per orbit and builds W with one `index_select`
-of contiguous runs (plus a sign multiply when a sign is not +1): no basis expansion, no dense
-matmul. Representations that are not signed permutations fall back to a dense Reynolds
+therefore stores exactly one free parameter per orbit and builds W from contiguous runs of
+them, selected with their signs by one small matmul (a ±1 selection matrix of runs × θ rows): no
+basis expansion. Representations that are not signed permutations fall back to a dense Reynolds
 projection W = 1/|G| Σ_g ρ_out(g) V ρ_in(g)⁻¹.
 
 Between hidden layers (copies of the regular representation) of a group whose irreps are all
@@ -123,13 +123,6 @@ def _run_length(index: np.ndarray, sign: np.ndarray, d1: int) -> int:
     return 1
 
 
-def _gather(theta: Tensor, rows: Tensor, signs: Tensor | None, grad: bool) -> Tensor:
-    m = theta.index_select(0, rows)
-    if signs is None:
-        return m
-    return m * signs if grad else m.mul_(signs)
-
-
 class _ReynoldsLinear(nn.Module):
     """Dense fallback: W = 1/|G| Σ_g ρ_out(g) V ρ_in(g)⁻¹ (scaled at init to nn.Linear's
     size), b = U β with U an orthonormal basis of the invariant subspace of ρ_out."""
@@ -197,14 +190,17 @@ class EquivariantLinear(nn.Module):
 
     def _register_orbits(self, name: str, layout: tuple[np.ndarray, np.ndarray, int, int],
                          bound: float) -> None:
-        """θ (rows of the run length) and the gather for M = θ.index_select(0, rows) * signs."""
+        """θ (rows of the run length) and the signed selection matrix S with M = S θ: row i of
+        M (one run) is sign_i · θ[row_i]. S has one ±1 (or 0) per row and is small (runs × θ rows,
+        at most a few thousand entries here), so a matmul builds M and its gradient faster than
+        an index_select with its scatter-add backward."""
         index, sign, n, r = layout
         theta = torch.empty(max(n // r, 1), r).uniform_(-bound, bound)
         self.register_parameter(f"{name}_theta", nn.Parameter(theta))
-        self.register_buffer(f"{name}_rows", torch.as_tensor(index[::r] // r), persistent=False)
-        signs = sign[::r, None]
-        self.register_buffer(f"{name}_signs", torch.as_tensor(signs, dtype=torch.float32)
-                             if np.any(signs != 1) else None, persistent=False)
+        rows, signs = index[::r] // r, sign[::r]
+        select = np.zeros((len(rows), theta.shape[0]), dtype=np.float32)
+        select[np.arange(len(rows)), rows] = signs
+        self.register_buffer(f"{name}_select", torch.as_tensor(select), persistent=False)
 
     def _transposed_weight_and_bias(self) -> tuple[Tensor, Tensor | None]:
         if not self.permutation:
@@ -213,16 +209,14 @@ class EquivariantLinear(nn.Module):
         # the gathers at these sizes. (Reading them at every call keeps torch.func /
         # tensordict parameter swapping working.)
         params, buffers = self._parameters, self._buffers
-        grad = torch.is_grad_enabled()
-        w = _gather(params["weight_theta"], buffers["weight_rows"], buffers["weight_signs"], grad)
+        w = buffers["weight_select"].mm(params["weight_theta"])
         if self.transposed:
             wt = w.view(self.in_features, self.out_features)
         else:
             wt = w.view(self.out_features, self.in_features).t()
         if not self.has_bias:
             return wt, None
-        return wt, _gather(params["bias_theta"], buffers["bias_rows"], buffers["bias_signs"],
-                           grad).view(-1)
+        return wt, buffers["bias_select"].mm(params["bias_theta"]).view(-1)
 
     def expand(self) -> tuple[Tensor, Tensor | None]:
         """The materialised weight (out_features, in_features) and bias (out_features,) or None."""
@@ -263,6 +257,9 @@ class RegularLinear(nn.Module):
                              persistent=False)
         self.trivial = int(np.argmax(np.abs(q.sum(axis=0))))
         self.trivial_scale = 1.0 / float(q[0, self.trivial])
+        onehot = torch.zeros(n, 1, 1)
+        onehot[self.trivial] = 1.0
+        self.register_buffer("trivial_onehot", onehot, persistent=False)
         bound = 1.0 / math.sqrt(self.in_features)
         w_bound = bound * math.sqrt(n)  # dense W entries average |G| Fourier entries
         self.weight = nn.Parameter(
@@ -275,9 +272,10 @@ class RegularLinear(nn.Module):
         n_g, c_in, c_out = w.shape
         n = x.numel() // self.in_features
         xh = q_inv.mm(x.reshape(n, n_g, c_in).transpose(0, 1).reshape(n_g, n * c_in))
-        yh = torch.bmm(xh.view(n_g, n, c_in), w)
-        if b is not None:  # a constant over the elements is the trivial Fourier component
-            yh[self.trivial] += b * self.trivial_scale
+        if b is None:
+            yh = torch.bmm(xh.view(n_g, n, c_in), w)
+        else:  # a constant over the elements is the trivial Fourier component (broadcast, no in-place add)
+            yh = torch.baddbmm((buffers["trivial_onehot"] * self.trivial_scale) * b, xh.view(n_g, n, c_in), w)
         y = q.mm(yh.view(n_g, n * c_out)).view(n_g, n, c_out).transpose(0, 1)
         return y.reshape(*x.shape[:-1], self.out_features)
 
