@@ -2,7 +2,7 @@
 symmetry mode, Bolt's dims, 2×256 networks, batch 256, one torch thread; modes timed round-robin
 in one run and reported as ratios to plain SAC. Then end-to-end training env steps per second.
 
-    python benchmarks/sac_update.py [--rounds 30] [--updates 10] [--env-steps 2000]
+    python benchmarks/sac_update.py [--rounds 30] [--updates 10] [--env-steps 2000]   (0: updates only)
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def update_fn(mode: str, sym, buffer: Replay):
     return lambda: sac_update(agent, buffer.sample(), 0.995, 0.005, target_entropy, augment, sym_loss)
 
 
-def time_updates(rounds: int, updates: int) -> dict[str, float]:
+def time_updates(rounds: int, updates: int) -> dict[str, list[float]]:
     sym = robot_symmetry(load_robot("bolt"))
     n, m = sym.obs_layout.size, sym.action_layout.size
     buffer = Replay(100_000, 256, seed=0)
@@ -47,7 +47,7 @@ def time_updates(rounds: int, updates: int) -> dict[str, float]:
             for _ in range(updates):
                 fn()
             times[mode].append((time.perf_counter() - t) / updates)
-    return {mode: statistics.median(ts) for mode, ts in times.items()}
+    return times
 
 
 def env_steps_per_second(steps: int, symmetry: str) -> tuple[float, float]:
@@ -84,10 +84,14 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     times = time_updates(args.rounds, args.updates)
-    base = times["none"]
-    print(f"SAC update, Bolt dims, 2x256, batch 256, 1 thread; median of {args.rounds} rounds")
-    for mode, t in times.items():
-        print(f"  {mode:<26} {1e3 * t:7.2f} ms   {t / base:5.2f}x plain")
+    med = {mode: statistics.median(ts) for mode, ts in times.items()}
+    low = {mode: min(ts) for mode, ts in times.items()}  # the least disturbed round: robust to other load
+    print(f"SAC update, Bolt dims, 2x256, batch 256, 1 thread; {args.rounds} rounds (median | fastest round)")
+    for mode in times:
+        print(f"  {mode:<26} {1e3 * med[mode]:7.2f} ms  {med[mode] / med['none']:5.2f}x plain   | "
+              f"{1e3 * low[mode]:7.2f} ms  {low[mode] / low['none']:5.2f}x plain")
+    if args.env_steps <= 0:
+        return
     try:
         import symslip.envs
         symslip.envs.make_env  # noqa: B018
