@@ -70,6 +70,19 @@ def first_reach(rows: list[dict], threshold: int) -> dict | None:
 
 
 def summarise(run: Path, final_eval_episodes: int) -> dict:
+    """The run's time to thresholds, final evaluation and gait; cached in RUN/summary.json (redone
+    when policy.pt is newer or the number of final episodes differs)."""
+    cache = run / "summary.json"
+    if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
+        cached = json.loads(cache.read_text())
+        if len(cached["final"]["episode_lengths"]) == final_eval_episodes:
+            return cached
+    out = _summarise(run, final_eval_episodes)
+    cache.write_text(json.dumps(out, indent=2) + "\n")
+    return out
+
+
+def _summarise(run: Path, final_eval_episodes: int) -> dict:
     from symslip.analysis.evaluate import evaluate
     from symslip.analysis.report import gait_properties
 
