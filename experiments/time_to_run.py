@@ -10,7 +10,9 @@ transport and forward speed.
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
 at a time, one per core: wall-clock figures then compare only within one invocation). Re-running the
 same command resumes unfinished runs and skips finished ones. Writes ``OUT/summary.json``,
-``OUT/summary.md`` (the table) and ``OUT/time_to_run.png`` (eval length against wall-clock).
+``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
+length against wall-clock); per run ``eval.json`` (fresh evaluation episodes), ``gait.mp4`` (the
+longest of them) and ``summary.json``.
 """
 from __future__ import annotations
 
@@ -87,7 +89,8 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
     from symslip.analysis.report import gait_properties
 
     rows = eval_rows(run)
-    result = evaluate(run, episodes=final_eval_episodes)
+    result = evaluate(run, episodes=final_eval_episodes, video=run / "gait.mp4", video_episode="longest")
+    (run / "eval.json").write_text(json.dumps(result, indent=2) + "\n")  # what `symslip eval RUN --json` writes
     gait = gait_properties(run)  # one deterministic rollout: periodicity, limb coordination, profiles
     return {"run": str(run), "evals": len(rows), "last_step": int(rows[-1]["step"]) if rows else 0,
             "last_wall_s": rows[-1]["wall_s"] if rows else 0.0,
