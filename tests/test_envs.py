@@ -117,9 +117,11 @@ def test_same_seed_same_rollout_and_independent_envs():
 
 
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
+LATERAL = {**LEVERS_ON, "observation": "lateral"}
 
 
-@pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON)])
+@pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
+                                           ("bolt", LATERAL), ("solo", LATERAL)])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -193,6 +195,16 @@ def test_joint_velocity_field_and_pd_targets(robot):
     obs, *_ = env.step(np.full(env.action_space.shape, 0.3))
     q, v = u.sim.get_state()
     assert np.allclose(sym.obs_layout.split(obs)["qdot"], v[6:] / card.limits.velocity, atol=1e-6)
+    lateral = make_env(robot, speed=SPEEDS[robot], action="pd", observation="lateral")
+    assert [f.name for f in lateral.unwrapped.symmetry.obs_layout.fields[-2:]] == ["qdot", "y_error"]
+    lateral.reset(seed=2)
+    obs_l, *_, info = lateral.step(np.full(env.action_space.shape, 0.3))
+    assert np.array_equal(obs_l[:-1], obs)  # the same state, one more field
+    assert np.isclose(obs_l[-1], info["com_state"][1] - info["reference_state"][1], atol=1e-6)
+    for g in sym.elements:  # y flips under the sagittal reflection, not under the transversal one
+        R = u._group.base_matrix(u._group.index(g))
+        assert lateral.unwrapped.symmetry.obs_layout.matrix(g)[-1, -1] == R[1, 1]
+    lateral.close()
     a = np.random.default_rng(1).uniform(-1, 1, card.n_joints)
     for g in sym.elements:
         J = sym.action_matrix(g)

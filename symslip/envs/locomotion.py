@@ -3,7 +3,9 @@
 Observation (typed by :meth:`RobotSymmetry.locomotion_layout`):
 ``[h_G (base frame), z_G, R_B (6D), q, cos φ, sin φ, ẋ_des − ẋ_G, foot contacts]``, with
 h_G = A_G(q) q̇ from pinocchio's centroidal momentum matrix; ``observation="joint_velocity"``
-appends q̇ / q̇_max (a field with the joints' representation, so mirroring stays derived).
+appends q̇ / q̇_max (a field with the joints' representation, so mirroring stays derived), and
+``observation="lateral"`` also the lateral CoM offset y_G − y_S from the bound's centre (the bound
+limits it, but the paper's observation does not contain it, so lateral drift is unobservable).
 Action a ∈ [−1, 1]^n: ``action="torque"`` (paper) scales the torque limits; ``action="pd"`` sets
 joint targets q* = posture + s·a tracked by the card's PD gains at the physics rate, torques
 still clipped at the limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival inside the
@@ -51,7 +53,7 @@ class LocomotionConfig:
     apex_height: float = DEFAULT_APEX_HEIGHT
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity"), "start": ("apex", "flight"),
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
           "reference": ("paper", "feasible")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
@@ -104,9 +106,11 @@ class LocomotionEnv(gym.Env):
         self.bound = make_bound(bound, self.reference, epsilon)
         rs = analyse_robot(self.robot)
         self.symmetry = rs.symmetry()
-        if observation == "joint_velocity":
+        extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
+                 "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
+        if extra:
             layout = self.symmetry.obs_layout
-            layout = FieldLayout(layout.group, [*layout.fields, Field("qdot", rs.parts.joints)], layout.name)
+            layout = FieldLayout(layout.group, [*layout.fields, *extra], layout.name)
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
         self.layout = self.symmetry.obs_layout
@@ -163,8 +167,10 @@ class LocomotionEnv(gym.Env):
         phi = self.reference.phase[step]
         parts = [h_B, s_G[2:3], R[:, :2].T.ravel(), q[7:], [np.cos(phi), np.sin(phi)],
                  [self.config.speed - s_G[3]], contacts]
-        if self.config.observation == "joint_velocity":
+        if self.config.observation != "paper":
             parts.append(v[6:] * self._qd_scale)
+        if self.config.observation == "lateral":
+            parts.append([s_G[1] - self.reference.state[step][1]])
         obs = np.concatenate(parts)
         return obs.astype(np.float32), s_G
 

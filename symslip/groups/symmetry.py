@@ -46,6 +46,7 @@ class PartReps:
         self.rotation6d = rep(rot6d, "rotation6d")
         self.momentum = rep(momentum, "momentum")
         self.forward = rep([R[:1, :1] for R in Rs], "forward")
+        self.lateral = rep([R[1:2, 1:2] for R in Rs], "lateral")
         self.position = rep(Rs, "vector3")
 
     def invariant(self, size: int = 1) -> eg.Representation:

@@ -32,7 +32,7 @@ class SACConfig:
     epsilon: float | None = None          # None: the env's default for the bound
     max_episode_steps: int = 1000
     action: str = "torque"                # "torque" (paper) | "pd": joint PD targets around the card's posture
-    observation: str = "paper"            # "paper" | "joint_velocity": the paper's + q̇/q̇_max
+    observation: str = "paper"            # "paper" | "joint_velocity": the paper's + q̇/q̇_max | "lateral": also y_G − y_S
     start: str = "apex"                   # "apex" (paper) | "flight": a random flight step of the first cycle
     reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
