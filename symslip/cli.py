@@ -219,6 +219,7 @@ def parse_set(items: list[str], what: str = "--set") -> dict:
 def cmd_train(args) -> int:
     """Train symmetric SAC (or continue a run with --resume DIR)."""
     import logging
+    import signal
 
     import torch
 
@@ -238,6 +239,10 @@ def cmd_train(args) -> int:
         raise ValueError("train: give --out DIR for a new run, or --resume DIR to continue one")
     else:
         run_dir, config = args.out, preset_config(args.preset or DEFAULT_PRESET, **given)
+
+    def stop(signum, frame):  # a job killed with SIGTERM (kill, schedulers) stops as Ctrl-C does
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
     try:
         trainer = train(config, run_dir, resume=args.resume is not None, progress=not args.no_progress)
     except TrainingDiverged as exc:

@@ -496,6 +496,28 @@ def test_cli_train_eval_resume(tmp_path, capsys):
     assert "is from robot 'bolt'" in capsys.readouterr().err
 
 
+
+def test_cli_train_stops_on_sigterm_like_ctrl_c_and_resumes(tmp_path):
+    """A training job killed with SIGTERM keeps its checkpoint, says how to continue, and resumes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "term"
+    small = ["--set", "warmup_steps=100", "--set", "batch_size=32", "--set", "hidden=[32,32]",
+             "--set", "buffer_size=1000", "--set", "checkpoint_interval=200", "--no-progress"]
+    cmd = [sys.executable, "-m", "symslip.cli", "train", "--preset", "paper", "--steps", "100000", "--out", str(out), *small]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not [p for p in (out / "checkpoints").glob("step_*.pt") if int(p.stem[5:]) > 0]:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and f"symslip train --resume {out}" in err
+    assert cli(["train", "--resume", str(out), "--steps", "600", "--no-progress"]) == 0
+    assert json.loads((out / "config.json").read_text())["total_steps"] == 600 and (out / "policy.pt").is_file()
+
 @needs_bolt
 def test_bolt_resume_after_kill_is_bit_identical(tmp_path):
     config = lambda: small_config(robot="bolt", total_steps=700, symmetry="augment", max_episode_steps=1000,  # noqa: E731
