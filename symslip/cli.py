@@ -326,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the README's main job")
     d.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     d.add_argument("--steps", type=int, default=40_000, help="training env steps")
-    d.add_argument("--time-limit", type=float, default=150.0, help="training wall-clock cap [s]")
+    d.add_argument("--time-limit", type=float, default=120.0, help="training wall-clock cap [s]")
     d.add_argument("--policy", type=Path, default=RUNNING_POLICY,
                    help="a trained policy.pt evaluated (one episode, video) at the end (default: the committed Solo one)")
     d.set_defaults(func=cmd_demo)
