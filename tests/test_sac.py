@@ -357,6 +357,27 @@ def test_n_step_returns_match_a_direct_sum_and_lose_no_transition():
         NStepReturns(1, 0, gamma)
 
 
+def test_policy_from_checkpoint_of_a_killed_run(tmp_path):
+    """A run killed before it finished yields a small policy.pt from its latest checkpoint: the same
+    actor, evaluable like a finished run's."""
+    from symslip.sac import policy_from_checkpoint
+
+    config = small_config(total_steps=600, symmetry="equivariant", checkpoint_interval=200)
+
+    def kill(step):
+        if step == 450:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        train(config, tmp_path / "run", env_fn=toy_env(), progress=False, callback=kill)
+    assert not (tmp_path / "run" / "policy.pt").exists()
+    path = policy_from_checkpoint(tmp_path / "run", env_fn=toy_env())
+    policy, ckpt = load_checkpoint(path), load_checkpoint(latest_checkpoint(tmp_path / "run"))
+    assert policy["step"] == ckpt["step"] == 400 and "buffer" not in policy
+    assert all(torch.equal(v, ckpt["agent"]["actor." + k]) for k, v in policy["actor"].items())
+    assert evaluate(tmp_path / "run", episodes=1, env_fn=toy_env())["symmetry_error"] < 1e-5
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        policy_from_checkpoint(tmp_path / "empty", env_fn=toy_env())
+
 def test_collector_gives_the_transitions_of_single_envs():
     """N envs in one collector step exactly as N separately driven envs with the same episode seeds."""
     from symslip.sac import Collector, episode_seed

@@ -36,6 +36,16 @@ def save_checkpoint(run_dir: Path, state: dict, step: int) -> Path:
     return path
 
 
+def save_policy(path: Path, meta: dict, config: dict, step: int, actor: torch.nn.Module) -> Path:
+    """Write a policy.pt (atomically): the actor, and its export to a plain MLPActor (``plain_actor``)."""
+    from symslip.nets import export
+
+    state = {"meta": meta, "config": config, "step": step, "actor": actor.state_dict(),
+             "plain_actor": export(actor).cpu().state_dict()}
+    _atomic_write(Path(path), lambda f: torch.save(state, f))
+    return Path(path)
+
+
 def latest_checkpoint(run_dir: Path) -> Path | None:
     """The checkpoint the ``latest`` pointer names, or None when the run has none yet."""
     pointer = Path(run_dir) / "checkpoints" / POINTER

@@ -33,7 +33,8 @@ from tqdm import tqdm
 
 from symslip.nets import export
 from symslip.sac.buffer import Replay
-from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint, save_checkpoint
+from symslip.sac.checkpoint import (CheckpointError, check_compatible, latest_checkpoint, load_checkpoint,
+                                    save_checkpoint, save_policy)
 from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
 from symslip.sac.nstep import NStepReturns
@@ -333,9 +334,7 @@ class Trainer:
         return agent
 
     def _finish(self) -> None:
-        torch.save({"meta": self.meta, "config": self.config.to_dict(), "step": self.step,
-                    "actor": self.agent.actor.state_dict(), "plain_actor": export(self.agent.actor).cpu().state_dict()},
-                   self.run_dir / "policy.pt")
+        save_policy(self.run_dir / "policy.pt", self.meta, self.config.to_dict(), self.step, self.agent.actor)
 
     def close(self) -> None:
         self._metrics_file.close()
@@ -344,6 +343,25 @@ class Trainer:
         self.collector.close()
         if self.eval_env is not None:
             self.eval_env.close()
+
+
+def policy_from_checkpoint(run_dir: Path, env_fn: EnvFactory | None = None) -> Path:
+    """Write RUN/policy.pt from the run's latest checkpoint: the policy of a run stopped (killed)
+    before it finished, small enough to keep without its replay buffer."""
+    path = latest_checkpoint(run_dir)
+    if path is None:
+        raise CheckpointError(f"{run_dir} has no checkpoint to take a policy from")
+    state = load_checkpoint(path)
+    config = SACConfig.from_dict(state["config"])
+    env = (env_fn or make_config_env)(config)
+    try:
+        symmetry = env.unwrapped.symmetry
+        check_compatible(state["meta"], run_meta(env, config), path)
+    finally:
+        env.close()
+    actor = make_networks(symmetry, state["meta"]["equivariant"], config.hidden, config.critic_norm)[0]
+    actor.load_state_dict({k[len("actor."):]: v for k, v in state["agent"].items() if k.startswith("actor.")})
+    return save_policy(Path(run_dir) / "policy.pt", state["meta"], state["config"], state["step"], actor)
 
 
 def train(config: SACConfig, run_dir: Path, *, resume: bool = False, env_fn: EnvFactory | None = None,
