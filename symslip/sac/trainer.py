@@ -9,10 +9,12 @@ Run folder::
                      (step, wall_s, mean/min/max length, mean return)
     tb/              TensorBoard events of the same scalars
     checkpoints/     the latest checkpoint and a ``latest`` pointer (atomic)
-    policy.pt        the final actor, also exported to a plain MLPActor (``plain_actor``)
+    policy.pt        the final actor, also exported to a plain MLPActor (``plain_actor``); for a
+                     stopped run, :func:`policy_from_checkpoint` writes it from the latest checkpoint
 
 Exact resume: checkpoints are taken every ``checkpoint_interval`` steps at a collector restart
-(running episodes are cut there, as a time limit, and logged), episode k is reset with a seed
+(running episodes are cut there, as a time limit, and logged; pending n-step windows are emitted
+with them), episode k is reset with a seed
 derived from (seed, k), and every RNG, optimizer and the replay buffer are saved, so a run
 killed at any point and resumed ends with bit-identical parameters and metrics, with any number
 of envs. Only ``wall_s`` in eval.csv differs (it counts the time actually spent).
