@@ -121,7 +121,8 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-SPREAD_KEYS = ("episode_length", "forward_speed", "cost_of_transport", "periodicity_z", "periodicity_xdot")
+SPREAD_KEYS = ("episode_length", "forward_speed", "flight_fraction", "cost_of_transport", "periodicity_z",
+               "periodicity_xdot")
 
 
 def spread(summary: dict) -> str:

@@ -28,9 +28,10 @@ VARIANT_KEYS = ("robot", "speed", "bound", "symmetry")
 def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict:
     """Roll out the deterministic policy of a run once and measure its gait.
 
-    Returns scalar properties (episode length, forward speed, cost of transport, periodicity of
-    CoM height and forward velocity at the SLIP period, contact correlations and the gait class)
-    and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
+    Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
+    ground, cost of transport, periodicity of CoM height and forward velocity at the SLIP period,
+    contact correlations and the gait class) and the phase-binned base-frame centroidal
+    velocities ``profile`` (for Fig. 5).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -56,7 +57,8 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
             vel.append(h)
         com = np.asarray(com)
         n = len(contacts)
-        props = {"episode_length": float(n), "forward_speed": float(np.mean(com[1:, 3]))}
+        props = {"episode_length": float(n), "forward_speed": float(np.mean(com[1:, 3])),
+                 "flight_fraction": float(np.mean(np.asarray(contacts).sum(axis=1) == 0))}  # no foot on the ground
         dist = float(np.sign(config.speed) * (com[-1, 0] - com[0, 0]))
         props["cost_of_transport"] = cost_of_transport(np.asarray(power), u.dt, u.robot.mass, dist)
         period = u.reference.gait.period
