@@ -255,11 +255,12 @@ class RegularLinear(nn.Module):
         self.register_buffer("q", torch.as_tensor(q, dtype=torch.float32), persistent=False)
         self.register_buffer("q_inv", torch.as_tensor(np.linalg.inv(q), dtype=torch.float32),
                              persistent=False)
-        self.trivial = int(np.argmax(np.abs(q.sum(axis=0))))
-        self.trivial_scale = 1.0 / float(q[0, self.trivial])
-        onehot = torch.zeros(n, 1, 1)
-        onehot[self.trivial] = 1.0
-        self.register_buffer("trivial_onehot", onehot, persistent=False)
+        # A bias constant over the elements lives in the trivial Fourier component only:
+        # b̂ = bias_basis · b, with bias_basis (|G|, 1, 1) zero except 1/Q[0, trivial] there.
+        trivial = int(np.argmax(np.abs(q.sum(axis=0))))
+        bias_basis = torch.zeros(n, 1, 1)
+        bias_basis[trivial] = 1.0 / float(q[0, trivial])
+        self.register_buffer("bias_basis", bias_basis, persistent=False)
         bound = 1.0 / math.sqrt(self.in_features)
         w_bound = bound * math.sqrt(n)  # dense W entries average |G| Fourier entries
         self.weight = nn.Parameter(
@@ -274,8 +275,8 @@ class RegularLinear(nn.Module):
         xh = q_inv.mm(x.reshape(n, n_g, c_in).transpose(0, 1).reshape(n_g, n * c_in))
         if b is None:
             yh = torch.bmm(xh.view(n_g, n, c_in), w)
-        else:  # a constant over the elements is the trivial Fourier component (broadcast, no in-place add)
-            yh = torch.baddbmm((buffers["trivial_onehot"] * self.trivial_scale) * b, xh.view(n_g, n, c_in), w)
+        else:  # broadcast add of the bias's Fourier image (no in-place add on a slice)
+            yh = torch.baddbmm(buffers["bias_basis"] * b, xh.view(n_g, n, c_in), w)
         y = q.mm(yh.view(n_g, n * c_out)).view(n_g, n, c_out).transpose(0, 1)
         return y.reshape(*x.shape[:-1], self.out_features)
 

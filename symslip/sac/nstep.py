@@ -29,7 +29,7 @@ class NStepReturns:
         self.windows: list[deque] = [deque() for _ in range(n_envs)]
 
     def _emit(self, window: deque, out: list, next_obs: np.ndarray, terminated: bool) -> None:
-        """Pop the oldest transition with the return of everything in the window after it."""
+        """Pop the oldest transition with the discounted return of the window's rewards from it on."""
         ret, disc = 0.0, 1.0
         for _, _, r in window:
             ret += disc * r
