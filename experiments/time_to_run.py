@@ -97,15 +97,15 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
             "best_length": max((r["length"] for r in rows), default=0.0),
             "reach": {str(t): first_reach(rows, t) for t in THRESHOLDS},
             "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport",
-                                             "symmetry_error", "episode_lengths")},
+                                             "symmetry_error", "episode_lengths", "end_reasons")},
             "gait": gait["properties"], "profile": gait["profile"]}
 
 
 def table(summary: dict) -> str:
     """Markdown: one row per variant and seed, time-to-threshold as 'steps / seconds'."""
     head = "| variant | seed | " + " | ".join(f"→{t}" for t in THRESHOLDS) + \
-        " | best eval length | final eval length | forward speed | CoT | gait | periodicity z / ẋ | trained |"
-    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 9)]
+        " | best eval length | final eval length | ended by | forward speed | CoT | gait | periodicity z / ẋ | trained |"
+    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 10)]
     for label, seeds in summary["variants"].items():
         for seed, s in seeds.items():
             reach = [f"{r['step'] / 1e3:.0f}k / {r['wall_s'] / 60:.1f} min" if r else "—"
@@ -115,8 +115,9 @@ def table(summary: dict) -> str:
             g = s["gait"]
             per = (f"{g['periodicity_z']:.2f} / {g['periodicity_xdot']:.2f}" if "periodicity_z" in g
                    else "— (under one cycle + 20 steps)")
+            ends = ", ".join(f"{why} ×{n}" for why, n in f.get("end_reasons", {}).items()) or "—"
             lines.append(f"| {label} | {seed} | " + " | ".join(reach) +
-                         f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {f['forward_speed']:.2f} | {cot} "
+                         f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {ends} | {f['forward_speed']:.2f} | {cot} "
                          f"| {g.get('gait', '—')} | {per} | {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
     return "\n".join(lines)
 

@@ -274,7 +274,8 @@ def cmd_eval(args) -> int:
           f"  return            {result['return']:.2f}\n"
           f"  forward speed     {result['forward_speed']:.3f} m/s\n"
           f"  cost of transport {'n/a (no forward progress)' if cot is None else f'{cot:.3f}'}\n"
-          f"  symmetry error    {result['symmetry_error']:.2e}")
+          f"  symmetry error    {result['symmetry_error']:.2e}\n"
+          f"  episodes ended by {', '.join(f'{why} ×{n}' for why, n in result['end_reasons'].items())}")
     if "video" in result:
         note = " (GIF: install imageio-ffmpeg for mp4)" if str(args.video).endswith(".mp4") and \
             result["video"].endswith(".gif") else ""

@@ -7,6 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import symslip.envs  # noqa: F401  (registers the envs)
+from symslip.analysis.evaluate import end_reason
 from symslip.envs import make_env
 from symslip.slip import NoGaitError
 
@@ -85,6 +86,10 @@ def test_push_out_of_bound_names_dimension(kick, dim):
     sim.client.resetBaseVelocity(sim.body, list(np.add(lin, kick)), ang)
     _, r, terminated, _, info = env.step(np.zeros(6))
     assert terminated and r == 0.0 and dim in info["violated"]
+    assert info["reference_in_stance"] == env.unwrapped.reference.in_stance_at(1)
+    phase = " in stance" if info["reference_in_stance"] else " in flight"
+    assert end_reason(terminated, info) == "+".join(info["violated"]) + phase
+    assert end_reason(False, info) == "time limit"
     env.close()
 
 

@@ -81,3 +81,16 @@ def test_time_to_run_spread_is_mean_and_std_across_seeds():
     assert slip.endswith("| trot |")
     const = next(r for r in rows if r.startswith("| const |"))
     assert "| 1 | 40 ± 0 | — |" in const and const.endswith("| — |")
+
+
+def test_time_to_run_table_says_how_final_episodes_ended():
+    ttr = load_time_to_run()
+    final = {"episode_length": 108.0, "forward_speed": 1.06, "cost_of_transport": 1.16,
+             "end_reasons": {"zdot in stance": 3, "time limit": 2}}
+    run = {"reach": {str(t): None for t in ttr.THRESHOLDS}, "best_length": 109.0, "final": final,
+           "gait": {"gait": "hopping"}, "last_step": 400_000, "last_wall_s": 1800.0}
+    old = {**run, "final": {k: v for k, v in final.items() if k != "end_reasons"}}  # a cache from before the column
+    rows = ttr.table({"variants": {"default": {"1": run, "2": old}}}).splitlines()
+    assert all(r.count("|") == rows[0].count("|") for r in rows)
+    assert "| 109 | 108 | zdot in stance ×3, time limit ×2 | 1.06 | 1.16 | hopping |" in rows[2]
+    assert "| 109 | 108 | — | 1.06 |" in rows[3]

@@ -496,6 +496,8 @@ def test_short_bolt_training_with_the_default_preset_beats_random_policy(tmp_pat
     train(config, tmp_path / "bolt", progress=False)
     result = evaluate(tmp_path / "bolt", episodes=5)
     assert result["episode_length"] > random_policy_length(make_config_env, config, episodes=10)
+    assert sum(result["end_reasons"].values()) == 5
+    assert all(why == "time limit" or why.endswith((" in stance", " in flight")) for why in result["end_reasons"])
     assert result["symmetry_error"] < 1e-4
 
 

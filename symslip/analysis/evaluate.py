@@ -3,6 +3,7 @@ measured symmetry error, and a video of the gait."""
 from __future__ import annotations
 
 import importlib.util
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,17 @@ def load_actor(path: Path, env, config: SACConfig, state: dict) -> nn.Module:
     return export(actor).eval()
 
 
+def end_reason(terminated: bool, info: dict) -> str:
+    """Why an episode ended: ``"time limit"``, or the violated bound dimensions (``"zdot"``,
+    ``"y+ydot"``) with the reference's phase then (``"zdot in flight"``) where the env reports it."""
+    if not terminated:
+        return "time limit"
+    reason = "+".join(info.get("violated", ())) or "terminated"
+    if "reference_in_stance" in info:
+        reason += " in stance" if info["reference_in_stance"] else " in flight"
+    return reason
+
+
 def _write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
     import imageio.v2 as imageio
 
@@ -66,9 +78,10 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
     Returns means over episodes of episode_length, return, forward_speed (mean CoM ẋ, m/s), and
     cost_of_transport = Σ power·dt / (m g · distance travelled) over all episodes (None when the
     robot did not move forward), plus symmetry_error (see :func:`symslip.sac.symmetry.symmetry_error`)
-    over the visited states, and ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked:
-    of episode ``video_episode`` (an index, or ``"longest"``: the episodes are then run once more to
-    render the longest; every episode is deterministic, so it is the same episode).
+    over the visited states, ``end_reasons`` (:func:`end_reason` → number of episodes), and
+    ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked: of episode ``video_episode``
+    (an index, or ``"longest"``: the episodes are then run once more to render the longest; every
+    episode is deterministic, so it is the same episode).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -78,7 +91,7 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
         actor = load_actor(path, env, config, state)
         dt, mass = env.unwrapped.dt, env.unwrapped.robot.mass
         every = max(1, round(1.0 / (fps * dt)))
-        lengths, returns, speeds, visited = [], [], [], []
+        lengths, returns, speeds, visited, ends = [], [], [], [], Counter()
         energy = distance = 0.0
         for k in range(episodes):
             obs, info = env.reset(seed=episode_seed(seed, k))
@@ -94,6 +107,7 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
                 energy += float(info["power"]) * dt
                 ep_return, done, t = ep_return + float(reward), terminated or truncated, t + 1
             distance += com[0] - x0
+            ends[end_reason(terminated, info)] += 1
             lengths.append(t)
             returns.append(ep_return)
             speeds.append(float(np.mean(ep_speed)))
@@ -104,7 +118,7 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
                   "forward_speed": float(np.mean(speeds)),
                   "cost_of_transport": energy / (mass * GRAVITY * distance) if distance > 0 else None,
                   "symmetry_error": symmetry_error(actor, env.unwrapped.symmetry, states),
-                  "episode_lengths": lengths, "returns": returns}
+                  "episode_lengths": lengths, "returns": returns, "end_reasons": dict(ends.most_common())}
         if video:
             k = int(np.argmax(lengths)) if video_episode == "longest" else int(video_episode)
             if not 0 <= k < episodes:
