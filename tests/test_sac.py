@@ -433,7 +433,7 @@ def test_presets_and_bad_values_are_named():
     assert preset_config("paper") == SACConfig(preset="paper")  # the paper preset is SACConfig's defaults
     default = preset_config("default", seed=4)
     assert default.seed == 4 and default.action == "pd" and default.n_envs > 1 and default.symmetry == "equivariant"
-    assert default.n_step == 3
+    assert default.n_step == 3 and default.critic_norm == "layer"
     assert set(PRESETS) >= {"paper", "default"}
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default'"):
         preset_config("fast")
