@@ -129,14 +129,15 @@ def cmd_report(args) -> int:
     return 0
 
 
-RUNNING_POLICY = Path(__file__).resolve().parents[1] / "experiments/results/time_to_run_solo_0.96/default_equivariant/seed1/policy.pt"
-"""A committed policy that runs: Solo-8 at 0.96 m/s, default preset, 200k steps / 18 min of training."""
+RUNNING_POLICY = (Path(__file__).resolve().parents[1]
+                  / "experiments/results/time_to_run_bolt_1.05/default_layernorm/seed1/policy.pt")
+"""A committed policy that runs: Bolt at 1.05 m/s, default preset, 215k steps / 16.5 min of training."""
 
 
 def cmd_demo(args) -> int:
     """The main job: symmetry of both robots, Bolt's SLIP reference, a short symmetric SAC run on
-    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video; then the
-    committed Solo policy (``--policy``) that stays inside its SLIP bound, with its video."""
+    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video; then a
+    committed policy (``--policy``) trained longer that stays inside its SLIP bound, with its video."""
     import logging
 
     import numpy as np
@@ -329,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--steps", type=int, default=40_000, help="training env steps")
     d.add_argument("--time-limit", type=float, default=120.0, help="training wall-clock cap [s]")
     d.add_argument("--policy", type=Path, default=RUNNING_POLICY,
-                   help="a trained policy.pt evaluated (one episode, video) at the end (default: the committed Solo one)")
+                   help="a trained policy.pt evaluated (one episode, video) at the end (default: a committed Bolt one)")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
