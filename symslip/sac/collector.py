@@ -4,6 +4,8 @@ Episodes are numbered in the order they start (env 0 first at every :meth:`Colle
 episode k is reset with ``episode_seed(seed, k)``; an env's exploration noise is re-seeded from its
 episode's seed too. A collector restarted at the same episode number therefore replays exactly,
 which is what makes checkpoints (taken at restarts) resume bit-exactly with any number of envs.
+The envs may live in this process or in worker processes (``symslip.sac.workers``): only env
+resets and steps happen there, so both give the same transitions.
 """
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ import numpy as np
 import torch
 from pink import ColoredNoiseProcess
 from torch import nn
+
+from symslip.sac.workers import EnvWorkers, LocalEnvs
 
 EXPLORATION = ("white", "pink")
 """Exploration noise ε of a = tanh(μ + σ ε): white Gaussian (SAC's) or temporally correlated
@@ -49,36 +53,41 @@ class Batch:
 
 
 class Collector:
-    """Steps ``envs`` in lockstep; ``step(actor)`` draws a = tanh(μ(s) + σ(s) ε) for all envs at once."""
+    """Steps ``envs`` in lockstep (a list of envs, or :class:`EnvWorkers`); :meth:`policy_actions`
+    draws a = tanh(μ(s) + σ(s) ε) for all envs at once, :meth:`step` applies them (or
+    :meth:`step_async`, then :meth:`step_wait`, to work while the workers step)."""
 
-    def __init__(self, envs: list[gym.Env], seed: int, exploration: str = "white", noise_beta: float = 1.0,
-                 noise_horizon: int = 1000) -> None:
+    def __init__(self, envs: list[gym.Env] | EnvWorkers, seed: int, exploration: str = "white",
+                 noise_beta: float = 1.0, noise_horizon: int = 1000) -> None:
         if exploration not in EXPLORATION:
             raise ValueError(f"unknown exploration {exploration!r}; valid: {', '.join(map(repr, EXPLORATION))}")
-        if not envs:
-            raise ValueError("a collector needs at least one env")
-        self.envs, self.seed, self.exploration = envs, seed, exploration
+        self.envs = envs if isinstance(envs, EnvWorkers) else LocalEnvs(envs)
+        self.seed, self.exploration = seed, exploration
         self.noise_beta, self.noise_horizon = float(noise_beta), int(noise_horizon)
-        self.act_dim = envs[0].action_space.shape[0]
-        self.obs = np.zeros((len(envs), envs[0].observation_space.shape[0]), np.float32)
-        self.index = np.zeros(len(envs), int)
-        self.ret = np.zeros(len(envs))
-        self.length = np.zeros(len(envs), int)
-        self.noise: list[ColoredNoiseProcess | None] = [None] * len(envs)
+        n = len(self.envs)
+        self.act_dim = self.envs.action_space.shape[0]
+        self.obs = np.zeros((n, self.envs.observation_space.shape[0]), np.float32)
+        self.index = np.zeros(n, int)
+        self.ret = np.zeros(n)
+        self.length = np.zeros(n, int)
+        self.noise: list[ColoredNoiseProcess | None] = [None] * n
         self.next_episode = 0
+        self._actions: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.envs)
 
-    def _start(self, i: int) -> None:
-        k = self.next_episode
-        self.next_episode += 1
-        s = episode_seed(self.seed, k)
-        self.obs[i] = self.envs[i].reset(seed=s)[0]
-        self.index[i], self.ret[i], self.length[i] = k, 0.0, 0
-        if self.exploration == "pink":
-            self.noise[i] = ColoredNoiseProcess(self.noise_beta, (self.act_dim, self.noise_horizon),
-                                                rng=np.random.default_rng(s))
+    def _start(self, indices: list[int]) -> None:
+        """Reset envs ``indices`` (in env order) into the next episodes, numbered in that order."""
+        episodes = range(self.next_episode, self.next_episode + len(indices))
+        self.next_episode += len(indices)
+        seeds = [episode_seed(self.seed, k) for k in episodes]
+        self.obs[indices] = self.envs.reset(indices, seeds)
+        for i, k, s in zip(indices, episodes, seeds):
+            self.index[i], self.ret[i], self.length[i] = k, 0.0, 0
+            if self.exploration == "pink":
+                self.noise[i] = ColoredNoiseProcess(self.noise_beta, (self.act_dim, self.noise_horizon),
+                                                    rng=np.random.default_rng(s))
 
     def cut(self) -> list[Episode]:
         """End every running episode that has begun (as a time limit would: ``terminated=False``)."""
@@ -90,8 +99,11 @@ class Collector:
     def restart(self, next_episode: int) -> None:
         """Start episodes ``next_episode``, ``next_episode + 1``, … in env order (after :meth:`cut`)."""
         self.next_episode = next_episode
-        for i in range(len(self)):
-            self._start(i)
+        self._start(list(range(len(self))))
+
+    def set_epsilon(self, epsilon: float) -> None:
+        """Rescale every env's bound (``env.unwrapped.set_epsilon``), in time for the next step."""
+        self.envs.set_epsilon(epsilon)
 
     def epsilon_noise(self) -> torch.Tensor:
         """ε for every env: torch's N(0, 1) (white) or each env's colored-noise process (pink)."""
@@ -104,26 +116,29 @@ class Collector:
         mean, log_std = actor(torch.as_tensor(self.obs))
         return torch.tanh(mean + log_std.exp() * self.epsilon_noise()).numpy()
 
+    def step_async(self, actions: np.ndarray) -> None:
+        """Start applying ``actions`` (N, act_dim); :meth:`step_wait` gives the transitions."""
+        self._actions = np.asarray(actions, np.float32)
+        self.envs.step_async(actions)
+
+    def step_wait(self) -> Batch:
+        """The transitions of the step begun by :meth:`step_async`; finished envs are reset into
+        their next episode."""
+        next_obs, reward, terminated, truncated = self.envs.step_wait()
+        obs, ended = self.obs, terminated | truncated
+        self.obs = next_obs.copy()
+        self.ret += reward
+        self.length += 1
+        finished = [Episode(int(self.index[i]), float(self.ret[i]), int(self.length[i]), bool(terminated[i]))
+                    for i in np.flatnonzero(ended)]
+        if finished:
+            self._start(np.flatnonzero(ended).tolist())
+        return Batch(obs, self._actions, reward.astype(np.float32), next_obs, terminated, ended, finished)
+
     def step(self, actions: np.ndarray) -> Batch:
-        """Apply ``actions`` (N, act_dim); finished envs are reset into their next episode."""
-        obs = self.obs.copy()
-        next_obs = np.empty_like(obs)
-        reward = np.zeros(len(self), np.float32)
-        terminated = np.zeros(len(self), bool)
-        ended = np.zeros(len(self), bool)
-        finished = []
-        for i, env in enumerate(self.envs):
-            o, r, term, trunc, _ = env.step(actions[i])
-            next_obs[i], reward[i], terminated[i] = o, r, term
-            self.ret[i] += float(r)
-            self.length[i] += 1
-            self.obs[i] = o
-            if term or trunc:
-                ended[i] = True
-                finished.append(Episode(int(self.index[i]), float(self.ret[i]), int(self.length[i]), bool(term)))
-                self._start(i)
-        return Batch(obs, np.asarray(actions, np.float32), reward, next_obs, terminated, ended, finished)
+        """Apply ``actions`` (N, act_dim): :meth:`step_async` then :meth:`step_wait`."""
+        self.step_async(actions)
+        return self.step_wait()
 
     def close(self) -> None:
-        for env in self.envs:
-            env.close()
+        self.envs.close()

@@ -292,8 +292,7 @@ class Trainer:
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
                 if eps is not None and eps != eps_now:  # constant once the curriculum has ended
-                    for env in collector.envs:
-                        env.unwrapped.set_epsilon(eps)
+                    collector.set_epsilon(eps)
                     eps_now = eps
                 if self.step < cfg.warmup_steps:
                     actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
