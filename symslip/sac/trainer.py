@@ -282,13 +282,13 @@ class Trainer:
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
         n = len(collector)
         t0 = time.perf_counter()
-        if self.checkpoint_path is None:
-            self._save()
-        self._restart()
-        eps_now = None
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
                    dynamic_ncols=True, desc=f"{self.meta['robot']} {cfg.symmetry}")
         try:
+            if self.checkpoint_path is None:
+                self._save()
+            self._restart()
+            eps_now = None
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
                 if eps is not None and eps != eps_now:  # constant once the curriculum has ended
