@@ -54,6 +54,8 @@ class SACConfig:
     warmup_steps: int = 5_000             # uniform random actions, no updates
     utd_ratio: float = 1.0                # gradient updates per env step (may be fractional)
     n_envs: int = 1                       # envs stepped together by the collector (one batched forward)
+    env_workers: int = 0                  # processes holding the envs (0: the learner's), stepping them while
+                                          # the learner updates (one collector step of policy lag)
     n_step: int = 1                       # n-step returns (1: SAC's one-step target)
     exploration: str = "white"            # "white" (SAC's Gaussian) | "pink": colored noise 1/f^noise_beta
     noise_beta: float = 1.0
@@ -109,6 +111,9 @@ class SACConfig:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}")
+        if not (isinstance(self.env_workers, int) and 0 <= self.env_workers <= self.n_envs):
+            raise ValueError(f"invalid SACConfig.env_workers = {self.env_workers!r}; valid: an integer from 0 "
+                             f"(envs in the learner's process) to SACConfig.n_envs = {self.n_envs}")
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

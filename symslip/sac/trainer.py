@@ -17,7 +17,13 @@ Exact resume: checkpoints are taken every ``checkpoint_interval`` steps at a col
 with them), episode k is reset with a seed
 derived from (seed, k), and every RNG, optimizer and the replay buffer are saved, so a run
 killed at any point and resumed ends with bit-identical parameters and metrics, with any number
-of envs. Only ``wall_s`` in eval.csv differs (it counts the time actually spent).
+of envs and env workers. Only ``wall_s`` in eval.csv differs (it counts the time actually spent).
+
+Env workers (``env_workers`` ≥ 1): the envs step in worker processes while the learner runs the
+updates owed for the previous collector steps (:meth:`Trainer.run`); the behaviour policy lags one
+collector step behind the ``env_workers=0`` loop's, deterministically, so runs with 1, 2, … workers
+are identical to each other but not to the in-process loop. The updates still owed are run before
+every checkpoint, so no checkpoint owes one and resume stays exact.
 """
 from __future__ import annotations
 
@@ -42,6 +48,7 @@ from symslip.sac.config import SACConfig
 from symslip.sac.nstep import NStepReturns
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
 from symslip.sac.update import SACAgent, sac_update
+from symslip.sac.workers import EnvWorkers
 
 EnvFactory = Callable[..., gym.Env]
 """``env_fn(config, render_mode=None) -> gym.Env``; the trainer passes only the config."""
@@ -125,18 +132,25 @@ class Trainer:
             raise ValueError(f"{self.run_dir} already holds a run; resume it (--resume {self.run_dir}) "
                              f"or choose another output folder")
         self.env_fn = env_fn or make_config_env
-        envs: list[gym.Env] = []
+        local: list[gym.Env] = []  # envs in this process
+        workers: EnvWorkers | None = None
         self.eval_env: gym.Env | None = None
         try:
-            envs.extend(self.env_fn(self.config) for _ in range(self.config.n_envs))
-            self.env = envs[0]
-            self._setup(resume, envs)
+            local.append(self.env_fn(self.config))  # with env workers: spaces, symmetry, run_meta; never stepped
+            if self.config.env_workers:  # forked before this process starts threads (TensorBoard's writer)
+                workers = EnvWorkers(lambda: self.env_fn(self.config), self.config.n_envs, self.config.env_workers)
+            else:
+                local.extend(self.env_fn(self.config) for _ in range(self.config.n_envs - 1))
+            self.env = local[0]
+            self._setup(resume, local if workers is None else workers)
         except BaseException:
-            for env in envs:
+            if workers is not None:
+                workers.close()
+            for env in local:
                 env.close()
             raise
 
-    def _setup(self, resume: bool, envs: list[gym.Env]) -> None:
+    def _setup(self, resume: bool, envs: list[gym.Env] | EnvWorkers) -> None:
         config = self.config
         space = self.env.action_space
         if not (isinstance(space, gym.spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
@@ -255,8 +269,20 @@ class Trainer:
         self.collector.restart(self.episode)
         self.episode = self.collector.next_episode
 
+    def _pay_updates(self) -> None:
+        """Run the gradient updates owed: one per whole unit of ``update_credit``."""
+        if self.update_credit < 1.0:
+            return
+        while self.update_credit >= 1.0:
+            self.update_credit -= 1.0
+            self._update()
+        if self.behaviour is not self.agent.actor:
+            self.behaviour.load_state_dict(export(self.agent.actor).state_dict())
+
     def _checkpoint(self, t0: float) -> float:
-        """Cut the running episodes, save, restart the collector; returns the new timer origin."""
+        """Pay the owed updates, cut the running episodes, save, restart the collector; returns the
+        new timer origin."""
+        self._pay_updates()  # only env workers leave updates owed here; saved states never owe one
         if self.nstep is not None:  # pending n-step windows end with their cut episodes
             self._add_rows(self.nstep.flush(self.collector.obs))
         self._log_episodes(self.collector.cut())
@@ -277,8 +303,15 @@ class Trainer:
 
     def run(self, progress: bool = True, callback: Callable[[int], None] | None = None) -> SACAgent:
         """Train until ``config.total_steps`` env steps (or ``time_limit_s`` / ``stop_eval_length``);
-        ``callback(step)`` after every collector step."""
+        ``callback(step)`` after every collector step.
+
+        With ``env_workers`` the updates owed for collector steps up to t − 1 run while the workers
+        take step t, so the behaviour policy lags one collector step behind the in-process loop's,
+        for every number of workers and independent of timing; the updates owed at a checkpoint or
+        at the end are run there.
+        """
         cfg, agent, collector = self.config, self.agent, self.collector
+        overlap = cfg.env_workers > 0
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
         n = len(collector)
         t0 = time.perf_counter()
@@ -298,18 +331,17 @@ class Trainer:
                     actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
                 else:
                     actions = collector.policy_actions(self.behaviour)
-                batch = collector.step(actions)
+                collector.step_async(actions)
+                if overlap:
+                    self._pay_updates()  # owed for the steps before this one, while the workers step
+                batch = collector.step_wait()
                 self._store(batch)
                 self.step += n
                 bar.update(n)
                 if self.step >= learning_starts:
                     self.update_credit += cfg.utd_ratio * n
-                    if self.update_credit >= 1.0:
-                        while self.update_credit >= 1.0:
-                            self.update_credit -= 1.0
-                            self._update()
-                        if self.behaviour is not agent.actor:
-                            self.behaviour.load_state_dict(export(agent.actor).state_dict())
+                if not overlap:
+                    self._pay_updates()
                 if self.step % cfg.log_interval < n and self.last_stats:
                     self._log({"step": self.step, **self.last_stats}, "train")
                 self._log_episodes(batch.finished)
@@ -327,6 +359,7 @@ class Trainer:
                     t0 = self._checkpoint(t0)
                 if callback is not None:
                     callback(self.step)
+            self._pay_updates()
             self.elapsed += time.perf_counter() - t0
             self._finish()
         finally:
@@ -342,6 +375,8 @@ class Trainer:
         self._eval_file.close()
         self.tb.close()
         self.collector.close()
+        if self.config.env_workers:
+            self.env.close()
         if self.eval_env is not None:
             self.eval_env.close()
 
