@@ -16,6 +16,7 @@ from multiprocessing.connection import Connection
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 Step = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """(obs float32 (N, obs_dim), reward float64 (N,), terminated (N,), truncated (N,)) of one step."""
@@ -88,8 +89,6 @@ def _work(w: int, indices: range, make_env: Callable[[], gym.Env], conn: Connect
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for c in inherited:  # the learner's pipe ends, copied by fork: closed, so a dead learner means EOF here
         c.close()
-    import torch
-
     torch.set_num_threads(1)  # one core per worker; torch ops (if an env has any) run inline, not in an OpenMP pool
     envs: list[gym.Env] = []
     local, what = None, "construction"
@@ -112,7 +111,7 @@ def _work(w: int, indices: range, make_env: Callable[[], gym.Env], conn: Connect
             else:  # "reset": env indices (global) and seeds
                 out = local.reset([i - indices.start for i in data[0]], data[1])
             conn.send(("ok", out))
-    except (EOFError, KeyboardInterrupt):  # the learner is gone
+    except EOFError:  # the learner is gone
         pass
     except Exception as exc:  # noqa: BLE001  (any env error goes back to the learner, named)
         try:
