@@ -548,3 +548,131 @@ def test_bolt_resume_after_kill_is_bit_identical(tmp_path):
                                   start="flight", exploration="pink", epsilon_start=1.5, curriculum_steps=500,
                                   eval_interval=200)
     check_resume_after_kill_is_bit_identical(tmp_path, config, None, kill_at=520)
+
+
+# -- env workers: envs in worker processes, stepped while the learner updates ------------------------------
+
+def warmup_transitions(run_dir, config, env_fn):
+    """Every collector step's Batch (random warm-up actions only: no update) and the metrics.csv text."""
+    trainer = Trainer(config, run_dir, env_fn=env_fn)
+    batches, store = [], trainer._store
+    trainer._store = lambda batch: (batches.append(batch), store(batch))
+    trainer.run(progress=False)
+    assert trainer.updates == 0
+    return batches, (run_dir / "metrics.csv").read_text()
+
+
+def assert_same_transitions(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        for field in ("obs", "action", "reward", "next_obs", "terminated", "ended"):
+            assert np.array_equal(getattr(x, field), getattr(y, field)), field
+        assert x.finished == y.finished
+
+
+@pytest.mark.parametrize("robot", ["toy", pytest.param("bolt", marks=needs_bolt)])
+def test_env_workers_give_the_transitions_of_the_in_process_collector(tmp_path, robot):
+    """Warm-up (random actions from the learner's RNG, no update): 3 envs in 2 workers give exactly
+    the in-process collector's transitions, episode ends, resets and checkpoint cuts; on Bolt with a
+    bound curriculum, whose ε must reach the workers' envs."""
+    import multiprocessing as mp
+
+    fields, env_fn = dict(n_envs=3, total_steps=600, warmup_steps=1000), toy_env()
+    if robot == "bolt":
+        fields, env_fn = dict(robot="bolt", speed=1.05, n_envs=3, total_steps=450, warmup_steps=1000,
+                              max_episode_steps=1000, action="pd", start="flight", epsilon_start=1.5,
+                              curriculum_steps=300), None
+    local, local_metrics = warmup_transitions(tmp_path / "local", small_config(env_workers=0, **fields), env_fn)
+    workers, workers_metrics = warmup_transitions(tmp_path / "workers", small_config(env_workers=2, **fields), env_fn)
+    assert_same_transitions(local, workers)
+    assert local_metrics == workers_metrics  # episode rows, cut episodes at the checkpoints included
+    assert sum(b.ended.sum() for b in local) >= 3 and mp.active_children() == []
+
+
+def trained_weights(run_dir, config, env_fn=None):
+    return train(config, run_dir, env_fn=env_fn or toy_env(), progress=False).agent.state_dict()
+
+
+def test_env_workers_lag_the_policy_one_step_whatever_their_number(tmp_path):
+    """1 and 2 workers train identically (the lag is one collector step, not timing), which is not the
+    in-process loop's training."""
+    config = lambda w: small_config(total_steps=450, n_envs=3, env_workers=w, utd_ratio=0.7,  # noqa: E731
+                                    symmetry="loss", eval_interval=150)
+    one, two = (trained_weights(tmp_path / f"w{w}", config(w)) for w in (1, 2))
+    assert all(torch.equal(one[k], two[k]) for k in one)
+    assert (tmp_path / "w1" / "metrics.csv").read_text() == (tmp_path / "w2" / "metrics.csv").read_text()
+    evals = [[r[:1] + r[2:] for r in csv.reader(open(tmp_path / run / "eval.csv"))] for run in ("w1", "w2")]
+    assert evals[0] == evals[1] and len(evals[0]) == 4  # the header and 3 evaluations, all but wall_s
+    local = trained_weights(tmp_path / "w0", config(0))
+    assert not all(torch.equal(one[k], local[k]) for k in one)
+
+
+def test_resume_with_env_workers_pink_noise_and_n_step_is_bit_identical(tmp_path):
+    import multiprocessing as mp
+
+    config = lambda: small_config(total_steps=600, symmetry="equivariant", n_envs=3, env_workers=2,  # noqa: E731
+                                  utd_ratio=0.5, exploration="pink", eval_interval=150, n_step=3)
+    check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
+    assert mp.active_children() == []  # the killed run's workers were stopped too
+
+
+def test_env_workers_bad_values_are_named():
+    from symslip.sac.workers import split_envs
+
+    assert [list(r) for r in split_envs(5, 2)] == [[0, 1, 2], [3, 4]]  # even, in env order
+    assert [len(r) for r in split_envs(8, 3)] == [3, 3, 2]
+    for bad in (-1, 4, 1.5):
+        with pytest.raises(ValueError, match=r"env_workers = .*valid: an integer from 0 .* SACConfig.n_envs = 3"):
+            SACConfig(n_envs=3, env_workers=bad)
+    assert SACConfig(n_envs=3, env_workers=3).env_workers == 3
+
+
+class FailingEnv(gym.Wrapper):
+    """Raises in the 5th step of the episode reset with seed ``doomed_seed``, or at reset with it."""
+
+    def __init__(self, env, doomed_seed, at="step"):
+        super().__init__(env)
+        self.doomed_seed, self.at, self.doomed, self.t = doomed_seed, at, False, 0
+
+    def reset(self, *, seed=None, options=None):
+        self.doomed, self.t = seed == self.doomed_seed, 0
+        if self.doomed and self.at == "reset":
+            raise RuntimeError("boom at reset")
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.t += 1
+        if self.doomed and self.t == 5:
+            raise RuntimeError("boom")
+        return self.env.step(action)
+
+
+def test_failing_env_in_a_worker_is_named_and_no_worker_is_left(tmp_path):
+    import multiprocessing as mp
+    import os
+    import signal
+
+    from symslip.sac import EnvWorkerError, EnvWorkers, episode_seed
+
+    make = toy_env()
+    config = small_config(n_envs=3, env_workers=2, total_steps=600, seed=3)
+    # episode k < 3 is env k's first: env 2 is worker 1's (envs 0-1 | 2), env 1 worker 0's
+    for at, episode, where in (("step", 2, "worker 1 failed in step of env 2"),
+                               ("reset", 1, "worker 0 failed in reset of env 1")):
+        fn = lambda c, render_mode=None: FailingEnv(make(c), episode_seed(3, episode), at)  # noqa: B023, E731
+        with pytest.raises(EnvWorkerError, match=f"env {where}: RuntimeError: boom") as exc:
+            train(config, tmp_path / at, env_fn=fn, progress=False)
+        assert "worker traceback" in str(exc.value) and mp.active_children() == []
+
+    def broken(c, render_mode=None):
+        raise OSError("no such robot")
+    with pytest.raises(EnvWorkerError, match="env worker 0 failed in construction of env 0: OSError: no such robot"):
+        EnvWorkers(lambda: broken(config), 3, 2)
+    assert mp.active_children() == []
+
+    workers = EnvWorkers(lambda: make(config), 3, 2)  # a worker killed from outside: named, not a hang
+    os.kill(workers.procs[1].pid, signal.SIGKILL)
+    with pytest.raises(EnvWorkerError, match=r"env worker 1 \(envs 2-2\) died \(exit code -9\)"):
+        workers.reset([0, 1, 2], [0, 1, 2])
+    workers.close()
+    assert mp.active_children() == []
