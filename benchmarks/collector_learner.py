@@ -1,10 +1,14 @@
 """End-to-end training throughput: the paper's one-env loop (1 update per env step) against the
-collector with N envs (one batched policy forward) at several replay ratios, side by side in one run.
+collector with N envs (one batched policy forward) at several replay ratios, and the default-style
+configuration (8 envs, 0.25 updates per step) with its envs in 1 or 2 worker processes that step
+while the learner updates (``env_workers``), side by side in one run.
 
     .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt]
 
 Prints env steps/s for each configuration, its ratio to the paper loop, and the share of wall time
-spent in SAC updates (the rest is collection, logging and checkpoints).
+spent in SAC updates (the rest is collection, logging and checkpoints; with env workers, the
+updates overlap the env steps). Env workers need idle cores to pay: measure on an otherwise idle
+machine with at least env_workers + 1 cores.
 """
 from __future__ import annotations
 
@@ -22,6 +26,8 @@ CONFIGS = {
     "paper loop: 1 env, 1 update/step": {"n_envs": 1, "utd_ratio": 1.0},
     "collector: 8 envs, 1 update/step": {"n_envs": 8, "utd_ratio": 1.0},
     "collector: 8 envs, 0.25 update/step": {"n_envs": 8, "utd_ratio": 0.25},
+    "  same, 8 envs in 1 env worker": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 1},
+    "  same, 8 envs in 2 env workers": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 2},
     "collector: 16 envs, 0.125 update/step": {"n_envs": 16, "utd_ratio": 0.125},
 }
 
