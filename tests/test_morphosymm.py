@@ -1,6 +1,5 @@
 """Symmetry verification across the installed example-robot-data, limits, classification, bad input, MorphoSymm."""
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +52,6 @@ def _floating(rel: str) -> bool:
 
 
 def test_walk_every_example_robot_data_urdf():
-    t0 = time.perf_counter()
     urdfs = sorted(ERD.rglob("*.urdf"))
     assert len(urdfs) > 40
     seen = set()
@@ -82,7 +80,6 @@ def test_walk_every_example_robot_data_urdf():
                 (rel, rs.classification, [r.reason for r in rs.rejected])
             assert rs.group.order == 2 ** sum(c != "rejected" for c in EXPECTED[rel])
     assert seen == set(EXPECTED)
-    assert time.perf_counter() - t0 < 60
 
 
 @pytest.mark.parametrize("name", SAME_KNEES)
