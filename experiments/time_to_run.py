@@ -103,6 +103,8 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
 
 def table(summary: dict) -> str:
     """Markdown: one row per variant and seed, time-to-threshold as 'steps / seconds'."""
+    from symslip.analysis.evaluate import describe_end_reasons
+
     head = "| variant | seed | " + " | ".join(f"→{t}" for t in THRESHOLDS) + \
         " | best eval length | final eval length | ended by | forward speed | CoT | gait | periodicity z / ẋ | trained |"
     lines = [head, "|" + "---|" * (len(THRESHOLDS) + 10)]
@@ -115,7 +117,7 @@ def table(summary: dict) -> str:
             g = s["gait"]
             per = (f"{g['periodicity_z']:.2f} / {g['periodicity_xdot']:.2f}" if "periodicity_z" in g
                    else "— (under one cycle + 20 steps)")
-            ends = ", ".join(f"{why} ×{n}" for why, n in f.get("end_reasons", {}).items()) or "—"
+            ends = describe_end_reasons(f.get("end_reasons", {})) or "—"
             lines.append(f"| {label} | {seed} | " + " | ".join(reach) +
                          f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {ends} | {f['forward_speed']:.2f} | {cot} "
                          f"| {g.get('gait', '—')} | {per} | {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")

@@ -261,7 +261,7 @@ def cmd_train(args) -> int:
 
 def cmd_eval(args) -> int:
     """Evaluate a run's policy: episode length, return, speed, cost of transport, symmetry error, video."""
-    from symslip.analysis.evaluate import evaluate
+    from symslip.analysis.evaluate import describe_end_reasons, evaluate
 
     overrides = {k: v for k, v in (("robot", args.robot), ("speed", args.speed)) if v is not None}
     episode = args.video_episode if args.video_episode == "longest" else int(args.video_episode)
@@ -276,7 +276,7 @@ def cmd_eval(args) -> int:
           f"  forward speed     {result['forward_speed']:.3f} m/s\n"
           f"  cost of transport {'n/a (no forward progress)' if cot is None else f'{cot:.3f}'}\n"
           f"  symmetry error    {result['symmetry_error']:.2e}\n"
-          f"  episodes ended by {', '.join(f'{why} ×{n}' for why, n in result['end_reasons'].items())}")
+          f"  episodes ended by {describe_end_reasons(result['end_reasons'])}")
     if "video" in result:
         note = " (GIF: install imageio-ffmpeg for mp4)" if str(args.video).endswith(".mp4") and \
             result["video"].endswith(".gif") else ""

@@ -55,6 +55,11 @@ def end_reason(terminated: bool, info: dict) -> str:
     return reason
 
 
+def describe_end_reasons(end_reasons: dict[str, int]) -> str:
+    """``evaluate()["end_reasons"]`` as one line: ``"zdot in stance ×3, time limit ×2"``."""
+    return ", ".join(f"{why} ×{n}" for why, n in end_reasons.items())
+
+
 def _write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
     import imageio.v2 as imageio
 

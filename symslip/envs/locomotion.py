@@ -235,8 +235,8 @@ class LocomotionEnv(gym.Env):
         terminated = not check.inside
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
-                "reference_in_stance": self.reference.in_stance_at(self._step), "violated": check.violated, "torque": tau, "joint_velocity": qd,
-                "power": float(np.sum(np.abs(tau * qd)))}
+                "reference_in_stance": self.reference.in_stance_at(self._step), "violated": check.violated,
+                "torque": tau, "joint_velocity": qd, "power": float(np.sum(np.abs(tau * qd)))}
         return obs, reward, terminated, truncated, info
 
     def render(self):
