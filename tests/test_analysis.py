@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from symslip.analysis.gait import (across_seeds, autocorrelation, cost_of_transport, limb_coordination, periodicity,
-                                   phase_binned)
+                                   phase_binned, stride_period)
 
 QUAD = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
 
@@ -65,3 +65,15 @@ def test_phase_binned_recovers_profile():
 def test_across_seeds_variance():
     out = across_seeds([{"cot": 1.0, "p": 0.9}, {"cot": 3.0, "p": 0.9}])
     assert out["cot"]["mean"] == 2.0 and out["cot"]["var"] == 1.0 and out["p"]["var"] == 0.0
+
+
+def test_stride_period_counts_touchdowns_and_ignores_chatter():
+    dt, period = 0.005, 0.25  # 50-step stride, half of it in stance
+    t = np.arange(1000) * dt
+    c = np.stack([square(t, period, 0.0), square(t, period, 0.5)], axis=1)
+    assert stride_period(c, dt) == pytest.approx(period)
+    chatter = c.copy()
+    chatter[1::50, 0] = 0.0  # foot 0 bounces once right after each touch-down ...
+    chatter[[s for k in range(75, 1000, 50) for s in (k + 2, k + 3)], 1] = 0.0  # ... foot 1 lifts 2 steps, lands again
+    assert stride_period(chatter, dt) == pytest.approx(period, rel=0.02)
+    assert stride_period(np.ones((100, 2)), dt) is None  # never lifts off: no stride

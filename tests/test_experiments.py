@@ -3,6 +3,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -94,3 +96,37 @@ def test_time_to_run_table_says_how_final_episodes_ended():
     assert all(r.count("|") == rows[0].count("|") for r in rows)
     assert "| 109 | 108 | zdot in stance ×3, time limit ×2 | 1.06 | 1.16 | hopping |" in rows[2]
     assert "| 109 | 108 | — | 1.06 |" in rows[3]
+
+
+def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):
+    spec = importlib.util.spec_from_file_location("gait_spread", ROOT / "experiments" / "gait_spread.py")
+    gs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gs)
+    profile = {"phase": [0.0, 1.0], "mean": [[0.0] * 6, [1.0] * 6], "std": [[0.0] * 6] * 2}
+
+    def run(group, seed, length, gait):
+        d = tmp_path / group / f"seed{seed}"
+        d.mkdir(parents=True)
+        (d / "policy.pt").write_bytes(b"")
+        (d / "summary.json").write_text(json.dumps({"final": {"episode_length": length}}))
+        props = {"episode_length": length, "xdot_std": 0.1, **gait}
+        (d / "gait.json").write_text(json.dumps({"properties": props, "profile": profile}))  # newer than policy.pt
+
+    run("slip", 0, 1000.0, {"periodicity_z": 0.9, "contact_corr_diagonal": 0.8, "gait": "trot"})
+    run("slip", 1, 1000.0, {"periodicity_z": 0.7, "contact_corr_diagonal": 0.6, "gait": "trot"})
+    run("const", 0, 1000.0, {"periodicity_z": -0.4, "contact_corr_diagonal": 0.1, "gait": "pronk"})
+    run("const", 1, 40.0, {})  # too short to have a gait: counted as trained, not measured
+    groups = {label: gs.load_group(tmp_path / label) for label in ("slip", "const")}
+    stats = {label: gs.group_stats(runs) for label, runs in groups.items()}
+    assert stats["slip"]["properties"]["periodicity_z"]["mean"] == pytest.approx(0.8)
+    assert stats["slip"]["properties"]["periodicity_z"]["std"] == pytest.approx(0.1)
+    rows = gs.table(stats).splitlines()
+    assert all(r.count("|") == rows[0].count("|") for r in rows)
+    assert rows[2].startswith("| slip | 2 / 2 | 1e+03 ± 0 |") and "| 0.8 ± 0.1 |" in rows[2]
+    assert "diagonal +0.70 ± 0.10" in rows[2] and rows[2].endswith("| trot ×2 |")
+    assert rows[3].startswith("| const | 1 / 2 | 520 ± 4.8e+02 |") and rows[3].endswith("| pronk ×1 |")
+    gs.plot_profiles(groups, tmp_path)
+    gs.plot_properties(groups, tmp_path)
+    assert (tmp_path / "profiles.png").is_file() and (tmp_path / "properties.png").is_file()
+    with pytest.raises(FileNotFoundError, match="no seed\\*/summary.json"):
+        gs.parse_group(f"empty={tmp_path / 'nothing'}")

@@ -78,6 +78,26 @@ def limb_coordination(contacts: np.ndarray, feet: tuple[str, ...], threshold: fl
     return Coordination(corr, gait)
 
 
+def stride_period(contacts: np.ndarray, dt: float, min_airborne: float = 0.04) -> float | None:
+    """Mean time between successive touch-downs of the same foot (contacts: T × n_feet in {0, 1}),
+    averaged over the feet that touch down at least twice; None when none does. A touch-down counts
+    only after the foot was off the ground for ``min_airborne`` seconds: shorter gaps are contact
+    chatter within one stance (bounces of a few control steps), not new steps."""
+    c = np.asarray(contacts, dtype=float) > 0.5
+    gap = max(1, int(round(min_airborne / dt)))
+    periods = []
+    for foot in c.T:
+        air = 0
+        touchdowns = []
+        for t, on in enumerate(foot):
+            if on and air >= gap:  # a touch-down after a long enough flight of this foot
+                touchdowns.append(t)
+            air = 0 if on else air + 1
+        if len(touchdowns) >= 2:
+            periods.append(np.diff(touchdowns).mean() * dt)
+    return float(np.mean(periods)) if periods else None
+
+
 def phase_binned(values: np.ndarray, phase: np.ndarray, bins: int = 20) -> dict[str, np.ndarray]:
     """Mean and std of each column of ``values`` (T × d) over gait-phase bins of [0, 2π) (Fig. 5)."""
     values = np.asarray(values, dtype=float)
@@ -101,3 +121,4 @@ def across_seeds(per_seed: list[dict[str, float]]) -> dict[str, dict[str, float]
         if len(vals):
             out[key] = {"mean": float(vals.mean()), "std": float(vals.std()), "var": float(vals.var()), "n": len(vals)}
     return out
+

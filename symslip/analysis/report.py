@@ -16,7 +16,7 @@ import torch
 from symslip.analysis.curves import episode_rows
 from symslip.analysis.evaluate import EVAL_SEED, load_actor, policy_file
 from symslip.analysis.gait import (across_seeds, cost_of_transport, limb_coordination, periodicity,
-                                   phase_binned)
+                                   phase_binned, stride_period)
 from symslip.sac.checkpoint import load_checkpoint
 from symslip.sac.config import SACConfig
 from symslip.sac.trainer import make_config_env
@@ -29,9 +29,9 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
     """Roll out the deterministic policy of a run once and measure its gait.
 
     Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
-    ground, cost of transport, periodicity of CoM height and forward velocity at the SLIP period,
-    contact correlations and the gait class) and the phase-binned base-frame centroidal
-    velocities ``profile`` (for Fig. 5).
+    ground, cost of transport, CoM height and its std, std of the forward velocity, periodicity of
+    CoM height and forward velocity at the SLIP period, stride period, contact correlations and the
+    gait class) and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -58,7 +58,9 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         com = np.asarray(com)
         n = len(contacts)
         props = {"episode_length": float(n), "forward_speed": float(np.mean(com[1:, 3])),
-                 "flight_fraction": float(np.mean(np.asarray(contacts).sum(axis=1) == 0))}  # no foot on the ground
+                 "flight_fraction": float(np.mean(np.asarray(contacts).sum(axis=1) == 0)),  # no foot on the ground
+                 "com_height": float(np.mean(com[1:, 2])), "com_height_std": float(np.std(com[1:, 2])),
+                 "xdot_std": float(np.std(com[1:, 3]))}
         dist = float(np.sign(config.speed) * (com[-1, 0] - com[0, 0]))
         props["cost_of_transport"] = cost_of_transport(np.asarray(power), u.dt, u.robot.mass, dist)
         period = u.reference.gait.period
@@ -68,6 +70,9 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
             coord = limb_coordination(np.asarray(contacts), u.robot.feet)
             props.update({f"contact_corr_{k}": v for k, v in coord.correlations.items()})
             props["gait"] = coord.gait
+            stride = stride_period(np.asarray(contacts), u.dt)
+            if stride is not None:
+                props["stride_period"] = stride
         profile = phase_binned(np.asarray(vel), np.mod(np.asarray(phase), 2 * np.pi))
         return {"properties": props, "profile": {k: v.tolist() for k, v in profile.items()}}
     finally:

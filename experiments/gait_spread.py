@@ -1,0 +1,181 @@
+"""With SLIP and without: how much the gaits of independently trained seeds differ (the paper's
+main claim is that the SLIP bound makes them alike, the constant bound leaves them free).
+
+For every ``seed*/`` run of each group (folders that ``experiments/time_to_run.py`` fills), it reads
+the final policy's fresh evaluation from ``summary.json``, rolls the policy out once for 1 000
+deterministic steps to measure its gait (cached in ``RUN/gait.json``), and compares the groups side
+by side:
+
+    .venv/bin/python experiments/gait_spread.py --out experiments/results/gait_spread \\
+        --group "Bolt, SLIP=experiments/results/time_to_run_bolt_1.05/default_layernorm" \\
+        --group "Bolt, const=experiments/results/time_to_run_bolt_1.05_const/default_ln"
+
+Writes ``OUT/summary.md`` (mean ± std across seeds of each gait property and the gait classes),
+``OUT/spread.json``, ``OUT/profiles.png`` (ẋ, ż and k_y/m over the gait phase, one line per seed) and
+``OUT/properties.png`` (each property, one dot per seed). Only seeds whose gait rollout lasts one
+SLIP period + 20 steps have a gait to measure; the table says how many of the trained seeds that is.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from symslip.analysis.gait import across_seeds
+
+PROPS = ("forward_speed", "stride_period", "flight_fraction", "com_height", "com_height_std", "xdot_std",
+         "cost_of_transport", "periodicity_z", "periodicity_xdot")
+CHANNELS = {"ẋ": 0, "ż": 2, "k_y/m": 4}  # columns of the profile: base-frame v (3), k / m (3)
+
+
+def parse_group(text: str) -> tuple[str, Path]:
+    label, sep, folder = text.rpartition("=")
+    if not sep or not label or not folder:
+        raise ValueError(f"--group expects LABEL=FOLDER, got {text!r}")
+    path = Path(folder)
+    if not sorted(path.glob("seed*/summary.json")):
+        raise FileNotFoundError(f"--group {label}: {path} has no seed*/summary.json "
+                                "(run experiments/time_to_run.py on it first)")
+    return label, path
+
+
+def gait(run: Path) -> dict:
+    """``gait_properties`` of the run's final policy, cached in RUN/gait.json (redone when policy.pt
+    is newer or the cache lacks a property measured today)."""
+    from symslip.analysis.report import gait_properties
+
+    cache = run / "gait.json"
+    if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
+        cached = json.loads(cache.read_text())
+        if "xdot_std" in cached["properties"]:
+            return cached
+    out = gait_properties(run)
+    cache.write_text(json.dumps(out, indent=2) + "\n")
+    return out
+
+
+def load_group(folder: Path) -> list[dict]:
+    """One dict per seed: its seed number, final evaluation (summary.json), gait properties and profile."""
+    runs = []
+    for f in sorted(folder.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:])):
+        g = gait(f.parent)
+        runs.append({"seed": int(f.parent.name[4:]), "final": json.loads(f.read_text())["final"],
+                     "gait": g["properties"], "profile": g["profile"]})
+    return runs
+
+
+def group_stats(runs: list[dict]) -> dict:
+    """Across-seed statistics of one group; gait properties over the seeds with a measured gait."""
+    measured = [r for r in runs if "periodicity_z" in r["gait"]]
+    props = across_seeds([{k: v for k, v in r["gait"].items() if isinstance(v, float)} for r in measured])
+    out = {"trained": len(runs), "measured": [r["seed"] for r in measured],
+           "eval_length": across_seeds([{"x": r["final"]["episode_length"]} for r in runs]).get("x"),
+           "properties": {k: props[k] for k in PROPS if k in props},
+           "contact_correlations": {k[len("contact_corr_"):]: v for k, v in props.items()
+                                    if k.startswith("contact_corr_")},
+           "gaits": dict(Counter(r["gait"]["gait"] for r in measured))}
+    return out
+
+
+def _ms(s: dict | None) -> str:
+    return "—" if s is None else f"{s['mean']:.3g} ± {s['std']:.2g}"
+
+
+def table(stats: dict[str, dict]) -> str:
+    """Markdown: one row per group."""
+    head = ("| group | gait measured / trained | fresh eval length | " + " | ".join(PROPS) +
+            " | contact correlations | gaits |")
+    lines = [head, "|" + "---|" * (len(PROPS) + 5)]
+    for label, s in stats.items():
+        cells = [_ms(s["properties"].get(k)) for k in PROPS]
+        corr = ", ".join(f"{k} {v['mean']:+.2f} ± {v['std']:.2f}" for k, v in s["contact_correlations"].items()) or "—"
+        gaits = ", ".join(f"{g} ×{n}" for g, n in sorted(s["gaits"].items())) or "—"
+        lines.append(f"| {label} | {len(s['measured'])} / {s['trained']} | {_ms(s['eval_length'])} | "
+                     + " | ".join(cells) + f" | {corr} | {gaits} |")
+    return "\n".join(lines)
+
+
+def plot_profiles(groups: dict[str, list[dict]], out: Path) -> Path:
+    """ẋ, ż, k_y/m over the gait phase: one column per group, one line per measured seed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(CHANNELS), len(groups), figsize=(3.2 * len(groups), 2.4 * len(CHANNELS)),
+                             sharex=True, sharey="row", squeeze=False)
+    for j, (label, runs) in enumerate(groups.items()):
+        for r in runs:
+            if "periodicity_z" not in r["gait"]:
+                continue
+            mean = np.asarray(r["profile"]["mean"])
+            for i, c in enumerate(CHANNELS.values()):
+                axes[i, j].plot(r["profile"]["phase"], mean[:, c], alpha=0.8, label=f"seed {r['seed']}")
+        axes[0, j].set_title(label, fontsize=9)
+        axes[-1, j].set_xlabel("gait phase φ (flight < π < stance)")
+        axes[0, j].legend(fontsize=6)
+    for i, name in enumerate(CHANNELS):
+        axes[i, 0].set_ylabel(name)
+    for ax in axes.ravel():
+        ax.axvline(np.pi, color="k", lw=0.5)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "profiles.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_properties(groups: dict[str, list[dict]], out: Path) -> Path:
+    """Each gait property per group, one dot per measured seed, the group's mean as a bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(PROPS), figsize=(2.6 * len(PROPS), 3.6), squeeze=False)
+    for ax, key in zip(axes[0], PROPS):
+        for j, runs in enumerate(groups.values()):
+            vals = [r["gait"][key] for r in runs if key in r["gait"] and np.isfinite(r["gait"][key])]
+            ax.scatter(np.full(len(vals), j), vals, color="k", s=10, zorder=3)
+            if vals:
+                ax.bar(j, np.mean(vals), alpha=0.4)
+        ax.set_xticks(range(len(groups)), list(groups), rotation=60, ha="right", fontsize=7)
+        ax.set_title(key, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    path = out / "properties.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--group", action="append", required=True, metavar="LABEL=FOLDER")
+    p.add_argument("--out", type=Path, default=Path("runs/gait_spread"))
+    args = p.parse_args(argv)
+    folders = dict(map(parse_group, args.group))
+    groups = {label: load_group(folder) for label, folder in folders.items()}
+    stats = {label: group_stats(runs) for label, runs in groups.items()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "spread.json").write_text(json.dumps(
+        {"command": " ".join(sys.argv), "groups": {label: str(f) for label, f in folders.items()},
+         "stats": stats}, indent=2) + "\n")
+    md = (table(stats) + "\n\nProperties: mean ± std across the seeds whose gait rollout (one deterministic "
+          "1 000-step episode, fresh start seed 10 000) lasted one SLIP period + 20 steps; stride_period [s]: mean "
+          "time between touch-downs of a foot; com_height, its std and the std of ẋ [m, m, m/s] describe the "
+          "centre of mass's trajectory without reference to the SLIP phase.\n")
+    (args.out / "summary.md").write_text(md)
+    plot_profiles(groups, args.out)
+    plot_properties(groups, args.out)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
