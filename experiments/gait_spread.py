@@ -12,7 +12,8 @@ by side:
 
 Writes ``OUT/summary.md`` (mean ± std across seeds of each gait property and the gait classes),
 ``OUT/spread.json``, ``OUT/profiles.png`` (ẋ, ż and k_y/m over the gait phase, one line per seed) and
-``OUT/properties.png`` (each property, one dot per seed). Only seeds whose gait rollout lasts one
+``OUT/properties.png`` (each property, one dot per seed), with ``--video`` also ``OUT/seeds.mp4``
+(every seed's gait video, one row per group). Only seeds whose gait rollout lasts one
 SLIP period + 20 steps have a gait to measure; the table says how many of the trained seeds that is.
 """
 from __future__ import annotations
@@ -154,10 +155,45 @@ def plot_properties(groups: dict[str, list[dict]], out: Path) -> Path:
     return path
 
 
+def seed_mosaic(groups: dict[str, list[dict]], folders: dict[str, Path], out: Path) -> Path | None:
+    """Every seed's ``gait.mp4`` (the longest fresh evaluation episode) at half size in one video:
+    one row per group, one column per seed; an episode that ended early holds its last frame, greyed."""
+    import imageio.v2 as imageio
+    from PIL import Image, ImageDraw
+
+    from symslip.analysis.evaluate import write_video
+
+    rows = []
+    for label, runs in groups.items():
+        clips = []
+        for r in runs:
+            video = folders[label] / f"seed{r['seed']}" / "gait.mp4"
+            if video.is_file():
+                clips.append((f"{label}, seed {r['seed']}", [f[::2, ::2] for f in imageio.mimread(video, memtest=False)]))
+        rows.append(clips)
+    if not any(rows):
+        return None
+    h, w, _ = next(c for row in rows for _, c in row)[0].shape
+    cols, n = max(map(len, rows)), max(len(c) for row in rows for _, c in row)
+    frames = []
+    for t in range(n):
+        canvas = Image.new("RGB", (-(-cols * w // 16) * 16, -(-len(rows) * h // 16) * 16), "white")  # mp4 blocks
+        for i, row in enumerate(rows):
+            for j, (label, clip) in enumerate(row):
+                tile = Image.fromarray(clip[min(t, len(clip) - 1)])
+                if t >= len(clip):
+                    tile = tile.convert("L").convert("RGB")
+                canvas.paste(tile, (j * w, i * h))
+                ImageDraw.Draw(canvas).text((j * w + 4, i * h + 4), label, fill="black")
+        frames.append(np.asarray(canvas))
+    return write_video(frames, out / "seeds.mp4", fps=25)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--group", action="append", required=True, metavar="LABEL=FOLDER")
     p.add_argument("--out", type=Path, default=Path("runs/gait_spread"))
+    p.add_argument("--video", action="store_true", help="also OUT/seeds.mp4: every seed's gait video side by side")
     args = p.parse_args(argv)
     folders = dict(map(parse_group, args.group))
     groups = {label: load_group(folder) for label, folder in folders.items()}
@@ -173,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "summary.md").write_text(md)
     plot_profiles(groups, args.out)
     plot_properties(groups, args.out)
+    if args.video:
+        seed_mosaic(groups, folders, args.out)
     print(md)
     return 0
 

@@ -3,6 +3,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import imageio.v2 as imageio
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -128,5 +130,17 @@ def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):
     gs.plot_profiles(groups, tmp_path)
     gs.plot_properties(groups, tmp_path)
     assert (tmp_path / "profiles.png").is_file() and (tmp_path / "properties.png").is_file()
+    from symslip.analysis.evaluate import write_video
+
+    red = np.zeros((4, 48, 80, 3), np.uint8)
+    red[..., 0] = 255
+    write_video(list(red), tmp_path / "slip" / "seed0" / "gait.mp4", fps=25)
+    write_video(list(red[:2]), tmp_path / "const" / "seed0" / "gait.mp4", fps=25)  # ended early
+    video = gs.seed_mosaic(groups, {"slip": tmp_path / "slip", "const": tmp_path / "const"}, tmp_path)
+    frames = np.asarray(imageio.mimread(video))
+    assert frames.shape[:3] == (4, 48, 48)  # 2 groups × 1 column of 24 × 40 tiles, padded to 16s; the longest clip
+    tile = (slice(14, 22), slice(20, 36))  # below the label
+    assert frames[0, 24:][tile][..., 0].mean() > 200 > frames[0, 24:][tile][..., 1].mean()  # const seed 0: red
+    assert abs(frames[3, 24:][tile].astype(int)[..., 0] - frames[3, 24:][tile][..., 1]).mean() < 10  # greyed
     with pytest.raises(FileNotFoundError, match="no seed\\*/summary.json"):
         gs.parse_group(f"empty={tmp_path / 'nothing'}")

@@ -60,7 +60,8 @@ def describe_end_reasons(end_reasons: dict[str, int]) -> str:
     return ", ".join(f"{why} ×{n}" for why, n in end_reasons.items())
 
 
-def _write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
+def write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
+    """Frames (H × W × 3 uint8) as mp4 when imageio-ffmpeg is installed, else as GIF; returns the path written."""
     import imageio.v2 as imageio
 
     if video.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is not None:
@@ -136,7 +137,7 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
                 mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
                 obs, _, terminated, truncated, _ = env.step(torch.tanh(mean).numpy())
                 done, t = terminated or truncated, t + 1
-            result["video"] = str(_write_video(frames, Path(video), fps))
+            result["video"] = str(write_video(frames, Path(video), fps))
             result["video_episode"] = k
         return result
     finally:
