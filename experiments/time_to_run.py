@@ -72,12 +72,16 @@ def first_reach(rows: list[dict], threshold: int) -> dict | None:
 
 
 def summarise(run: Path, final_eval_episodes: int) -> dict:
-    """The run's time to thresholds, final evaluation and gait; cached in RUN/summary.json (redone
-    when policy.pt is newer or the number of final episodes differs)."""
+    """The run's time to thresholds, final evaluation (on fresh starts) and gait; cached in
+    RUN/summary.json (redone when policy.pt is newer, or the number or the starts of the final
+    episodes differ)."""
+    from symslip.analysis.evaluate import TEST_SEED
+
     cache = run / "summary.json"
     if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
         cached = json.loads(cache.read_text())
-        if len(cached["final"]["episode_lengths"]) == final_eval_episodes:
+        final = cached["final"]
+        if len(final["episode_lengths"]) == final_eval_episodes and final.get("seed") == TEST_SEED:
             return cached
     out = _summarise(run, final_eval_episodes)
     cache.write_text(json.dumps(out, indent=2) + "\n")
@@ -96,7 +100,7 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
             "last_wall_s": rows[-1]["wall_s"] if rows else 0.0,
             "best_length": max((r["length"] for r in rows), default=0.0),
             "reach": {str(t): first_reach(rows, t) for t in THRESHOLDS},
-            "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport",
+            "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport", "seed",
                                              "symmetry_error", "episode_lengths", "end_reasons")},
             "gait": gait["properties"], "profile": gait["profile"]}
 

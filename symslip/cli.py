@@ -136,18 +136,19 @@ RUNNING_POLICY = (Path(__file__).resolve().parents[1]
 
 def cmd_demo(args) -> int:
     """The main job: symmetry of both robots, Bolt's SLIP reference, a short symmetric SAC run on
-    Bolt, its evaluation against a random policy, a reward-curve plot and a gait video; then a
-    committed policy (``--policy``) trained longer that stays inside its SLIP bound, with its video."""
+    Bolt, its best periodically evaluated policy against a random one on fresh starts, a reward-curve
+    plot and a gait video; then a committed policy (``--policy``) trained longer that stays inside
+    its SLIP bound, with its video."""
     import logging
 
     import numpy as np
-
-    from symslip.analysis.evaluate import evaluate
     import torch
 
     from symslip.analysis.curves import plot_curves
+    from symslip.analysis.evaluate import evaluate, random_policy_lengths
     from symslip.sac import preset_config, train
     from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
+    from symslip.sac.trainer import BEST_POLICY
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -167,21 +168,14 @@ def cmd_demo(args) -> int:
           f"(at most {args.time_limit:.0f} s) -> {run}")
     train(config, run, resume=latest_checkpoint(run) is not None)
     plot_curves(run / "metrics.csv", run / "curves.png")
-    print("evaluating the trained policy and a random one ...")
-    result = evaluate(run, episodes=5, video=out / "gait.gif")
+    best = run / BEST_POLICY  # the policy of the best periodic evaluation (3 validation starts)
+    chosen = load_checkpoint(best) if best.is_file() else None
+    if chosen is not None:
+        print(f"best periodic evaluation: step {chosen['step']}, mean episode length {chosen['eval']['length']:.1f}")
+    print("evaluating it on 5 fresh starts, and a random policy on the same starts ...")
+    result = evaluate(best if chosen is not None else run, episodes=5, video=out / "gait.gif")
     (out / "eval.json").write_text(json.dumps(result, indent=2))
-    from symslip.analysis.evaluate import EVAL_SEED
-    from symslip.sac.trainer import episode_seed, make_config_env
-
-    env, rng, lengths = make_config_env(config), np.random.default_rng(0), []
-    for k in range(5):  # a random policy on the same evaluation starts
-        env.reset(seed=episode_seed(EVAL_SEED, k))
-        done, t = False, 0
-        while not done:
-            *_, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
-            done, t = term or trunc, t + 1
-        lengths.append(t)
-    env.close()
+    lengths = random_policy_lengths(config, episodes=5)  # on the same evaluation starts
     cot = result["cost_of_transport"]
     print(f"  trained policy: episode length {result['episode_length']:.1f} steps (random policy "
           f"{np.mean(lengths):.1f}), forward speed {result['forward_speed']:.2f} m/s, cost of transport "
@@ -194,7 +188,7 @@ def cmd_demo(args) -> int:
     ran = evaluate(Path(args.policy), episodes=1, video=out / "running.mp4")
     (out / "running_eval.json").write_text(json.dumps(ran, indent=2))
     print(f"  {ran['robot']}: {ran['episode_length']:.0f} steps inside the SLIP bound (of at most "
-          f"{load_checkpoint(Path(args.policy))['config']['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
+          f"{ran['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
           f"{ran['symmetry_error']:.1e}; gait video {ran['video']}")
     return 0
 
@@ -265,12 +259,13 @@ def cmd_eval(args) -> int:
 
     overrides = {k: v for k, v in (("robot", args.robot), ("speed", args.speed)) if v is not None}
     episode = args.video_episode if args.video_episode == "longest" else int(args.video_episode)
-    result = evaluate(args.run, episodes=args.episodes, video=args.video, video_episode=episode, **overrides)
+    result = evaluate(args.run, episodes=args.episodes, video=args.video, video_episode=episode, seed=args.seed,
+                      **overrides)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
     cot = result["cost_of_transport"]
-    print(f"{result['run']} ({result['robot']}, {result['episodes']} episodes)\n"
+    print(f"{result['run']} ({result['robot']}, {result['episodes']} episodes from seed {result['seed']})\n"
           f"  episode length    {result['episode_length']:.1f} steps\n"
           f"  return            {result['return']:.2f}\n"
           f"  forward speed     {result['forward_speed']:.3f} m/s\n"
@@ -285,7 +280,9 @@ def cmd_eval(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from symslip.analysis.evaluate import TEST_SEED
     from symslip.sac.presets import DEFAULT_PRESET, PRESETS
+    from symslip.sac.trainer import EVAL_SEED
 
     p = argparse.ArgumentParser(prog="symslip", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -356,6 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--video", type=Path, help="write a video of the first episode (.mp4 needs imageio-ffmpeg, else GIF)")
     e.add_argument("--video-episode", default="0", metavar="K|longest",
                    help="which episode the video shows: its index (default 0) or 'longest'")
+    e.add_argument("--seed", type=int, default=TEST_SEED,
+                   help=f"start seeds episode_seed(SEED, k); default {TEST_SEED}: fresh starts, not the periodic "
+                        f"evaluation's ({EVAL_SEED}) that decided when training stopped")
     e.add_argument("--robot", help="evaluate on another robot (rejected unless the policy fits it)")
     e.add_argument("--speed", type=float, help="evaluate at another target speed")
     e.add_argument("--json", action="store_true", help="machine-readable output")

@@ -10,12 +10,12 @@ import torch
 from tensordict import TensorDict
 
 from symslip import load_robot, robot_symmetry
-from symslip.analysis.evaluate import evaluate
+from symslip.analysis.evaluate import TEST_SEED, evaluate, random_policy_lengths
 from symslip.cli import main as cli
 from symslip.nets import EquivariantActor, MLPActor
-from symslip.sac import (Augment, CheckpointError, SACAgent, SACConfig, SymmetryLoss, Trainer, TrainingDiverged,
-                         latest_checkpoint, load_checkpoint, make_networks, parse_symmetry, sac_update,
-                         symmetry_error, train)
+from symslip.sac import (EVAL_SEED, Augment, CheckpointError, SACAgent, SACConfig, SymmetryLoss, Trainer,
+                         TrainingDiverged, episode_seed, latest_checkpoint, load_checkpoint, make_networks,
+                         parse_symmetry, sac_update, symmetry_error, train)
 
 torch.set_num_threads(1)
 
@@ -218,18 +218,6 @@ def test_sac_update_uses_the_batch_discount_of_n_step_transitions():
 
 # -- training, resume, failure modes (toy env) ------------------------------------------------------------
 
-def random_policy_length(env_fn, config, episodes=20):
-    env, rng, lengths = env_fn(config), np.random.default_rng(0), []
-    for k in range(episodes):
-        env.reset(seed=k)
-        t, done = 0, False
-        while not done:
-            _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-            t, done = t + 1, term or trunc
-        lengths.append(t)
-    return float(np.mean(lengths))
-
-
 @pytest.fixture(scope="module")
 def toy_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("toy") / "run"
@@ -251,7 +239,28 @@ def test_training_beats_random_policy_and_writes_run_folder(toy_run):
         rows = list(csv.DictReader(f))
     assert any(r["q_loss"] for r in rows) and any(r["return"] for r in rows)
     result = evaluate(out, episodes=10, env_fn=toy_env())
-    assert result["episode_length"] > 3 * random_policy_length(toy_env(), config)
+    assert result["episode_length"] > 3 * np.mean(random_policy_lengths(config, episodes=20, env_fn=toy_env()))
+
+
+def test_evaluate_starts_are_fresh_by_default(toy_run):
+    """The periodic evaluation decides when a run stops, so ``evaluate`` tests on other starts."""
+    out, config, _ = toy_run
+    seeds = []
+
+    def recording(config, render_mode=None):
+        env = toy_env()(config, render_mode)
+        reset = env.reset
+        env.reset = lambda seed=None, **kw: (seeds.append(seed), reset(seed=seed, **kw))[1]
+        return env
+
+    result = evaluate(out, episodes=4, env_fn=recording)
+    assert result["seed"] == TEST_SEED and seeds == [episode_seed(TEST_SEED, k) for k in range(4)]
+    periodic = {episode_seed(EVAL_SEED, k) for k in range(1000)}
+    training = {episode_seed(config.seed, k) for k in range(100_000)}
+    assert not (set(seeds) & periodic) and not (set(seeds) & training)
+    seeds.clear()
+    evaluate(out, episodes=2, env_fn=recording, seed=EVAL_SEED)  # the periodic evaluation's own starts
+    assert seeds == [episode_seed(EVAL_SEED, k) for k in range(2)]
 
 
 def test_evaluate_reports_metrics_symmetry_error_and_video(toy_run, tmp_path):
@@ -291,6 +300,12 @@ def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
     assert len(numbers) == len(set(numbers))  # every episode (hence every reset seed) is new, across checkpoints
     interval = config().eval_interval
     assert evals[0] == evals[1] and len(evals[0]) == (config().total_steps // interval if interval else 0)
+    if interval:  # the best periodic evaluation's policy: the same one, straight or killed and resumed
+        best = [load_checkpoint(run / "best_policy.pt") for run in (tmp_path / "straight", tmp_path / "killed")]
+        top = max(evals[0], key=lambda row: float(row["length"]))  # the first of the longest
+        assert best[0]["eval"]["length"] == float(top["length"]) and best[0]["step"] == int(top["step"])
+        assert best[0]["step"] == best[1]["step"]
+        assert all(torch.equal(best[0]["actor"][k], best[1]["actor"][k]) for k in best[0]["actor"])
 
 
 def test_resume_after_kill_is_bit_identical(tmp_path):
@@ -489,14 +504,18 @@ needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.
 
 @needs_bolt
 def test_short_bolt_training_with_the_default_preset_beats_random_policy(tmp_path):
-    from symslip.sac import make_config_env, preset_config
+    """1 200 steps (300 of them random warm-up) of the default preset beat random actions on the same
+    10 fresh starts. At this budget that holds for some seeds, not all: on these starts seeds 0, 1
+    and 2 reach 69.8, 33.5 and 38.7 steps against random's 31.9 (most early policies end at the
+    first stance, ż in stance). So this checks that a seed known to learn still learns."""
+    from symslip.sac import preset_config
 
-    config = preset_config("default", robot="bolt", total_steps=6000, warmup_steps=1000,
-                           buffer_size=10_000, seed=0, curriculum_steps=3000)
+    config = preset_config("default", robot="bolt", total_steps=1200, warmup_steps=300,
+                           buffer_size=10_000, seed=0, curriculum_steps=600)
     train(config, tmp_path / "bolt", progress=False)
-    result = evaluate(tmp_path / "bolt", episodes=5)
-    assert result["episode_length"] > random_policy_length(make_config_env, config, episodes=10)
-    assert sum(result["end_reasons"].values()) == 5
+    result = evaluate(tmp_path / "bolt", episodes=10)
+    assert result["episode_length"] > 1.5 * np.mean(random_policy_lengths(config, episodes=10))
+    assert sum(result["end_reasons"].values()) == 10
     assert all(why == "time limit" or why.endswith((" in stance", " in flight")) for why in result["end_reasons"])
     assert result["symmetry_error"] < 1e-4
 

@@ -14,9 +14,12 @@ from symslip.nets import MLPActor, export
 from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint
 from symslip.sac.config import SACConfig
 from symslip.sac.symmetry import make_networks, symmetry_error
-from symslip.sac.trainer import EVAL_SEED, EnvFactory, episode_seed, make_config_env, run_meta
+from symslip.sac.trainer import EnvFactory, episode_seed, make_config_env, run_meta
 
 GRAVITY = 9.81
+TEST_SEED = 20_000
+"""Starts of :func:`evaluate` by default: fresh, used neither by training episodes nor by the periodic
+evaluation during training (``EVAL_SEED``), which selects when a run stops and so is not a test."""
 
 
 def policy_file(run: Path) -> Path:
@@ -72,11 +75,30 @@ def write_video(frames: list[np.ndarray], video: Path, fps: int) -> Path:
     return video
 
 
+def random_policy_lengths(config: SACConfig, episodes: int = 5, env_fn: EnvFactory | None = None,
+                          seed: int = TEST_SEED, rng_seed: int = 0) -> list[int]:
+    """Episode lengths of uniformly random actions on :func:`evaluate`'s starts: the baseline a
+    trained policy has to beat."""
+    env, rng, lengths = (env_fn or make_config_env)(config), np.random.default_rng(rng_seed), []
+    try:
+        for k in range(episodes):
+            env.reset(seed=episode_seed(seed, k))
+            done, t = False, 0
+            while not done:
+                *_, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+                done, t = terminated or truncated, t + 1
+            lengths.append(t)
+        return lengths
+    finally:
+        env.close()
+
+
 @torch.no_grad()
 def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int = 25,
-             env_fn: EnvFactory | None = None, seed: int = EVAL_SEED, video_episode: int | str = 0,
+             env_fn: EnvFactory | None = None, seed: int = TEST_SEED, video_episode: int | str = 0,
              **overrides) -> dict:
-    """Run ``episodes`` deterministic episodes (action tanh(μ(s))) of the policy in ``run``.
+    """Run ``episodes`` deterministic episodes (action tanh(μ(s))) of the policy in ``run``, from the
+    starts ``episode_seed(seed, k)`` (default :data:`TEST_SEED`: fresh starts).
 
     ``run``: a run folder (its policy.pt, else its latest checkpoint) or one such file.
     ``overrides``: config fields to change for evaluation (e.g. ``speed=2.1``); another robot
@@ -119,7 +141,8 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
             speeds.append(float(np.mean(ep_speed)))
         states = torch.as_tensor(np.asarray(visited, dtype=np.float32))
         states = states[torch.linspace(0, len(states) - 1, min(len(states), 4096)).long()]
-        result = {"run": str(path), "robot": state["meta"]["robot"], "episodes": episodes,
+        result = {"run": str(path), "robot": state["meta"]["robot"], "episodes": episodes, "seed": seed,
+                  "max_episode_steps": config.max_episode_steps,
                   "episode_length": float(np.mean(lengths)), "return": float(np.mean(returns)),
                   "forward_speed": float(np.mean(speeds)),
                   "cost_of_transport": energy / (mass * GRAVITY * distance) if distance > 0 else None,

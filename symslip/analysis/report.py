@@ -14,19 +14,21 @@ import numpy as np
 import torch
 
 from symslip.analysis.curves import episode_rows
-from symslip.analysis.evaluate import EVAL_SEED, load_actor, policy_file
+from symslip.analysis.evaluate import load_actor, policy_file
 from symslip.analysis.gait import (across_seeds, cost_of_transport, limb_coordination, periodicity,
                                    phase_binned, stride_period)
 from symslip.sac.checkpoint import load_checkpoint
 from symslip.sac.config import SACConfig
-from symslip.sac.trainer import make_config_env
+from symslip.sac.trainer import EVAL_SEED, make_config_env
 
 VARIANT_KEYS = ("robot", "speed", "bound", "symmetry")
 
 
 @torch.no_grad()
 def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict:
-    """Roll out the deterministic policy of a run once and measure its gait.
+    """Roll out the deterministic policy of a run once, from the start ``env.reset(seed=seed)`` (by
+    default a fresh one: the periodic evaluation starts from ``episode_seed(EVAL_SEED, k)``), and
+    measure its gait.
 
     Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
     ground, cost of transport, CoM height and its std, std of the forward velocity, periodicity of

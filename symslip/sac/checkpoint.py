@@ -36,12 +36,13 @@ def save_checkpoint(run_dir: Path, state: dict, step: int) -> Path:
     return path
 
 
-def save_policy(path: Path, meta: dict, config: dict, step: int, actor: torch.nn.Module) -> Path:
-    """Write a policy.pt (atomically): the actor, and its export to a plain MLPActor (``plain_actor``)."""
+def save_policy(path: Path, meta: dict, config: dict, step: int, actor: torch.nn.Module, **extra) -> Path:
+    """Write a policy.pt (atomically): the actor, and its export to a plain MLPActor (``plain_actor``);
+    ``extra`` entries (e.g. the evaluation that made it the best so far) are stored beside them."""
     from symslip.nets import export
 
     state = {"meta": meta, "config": config, "step": step, "actor": actor.state_dict(),
-             "plain_actor": export(actor).cpu().state_dict()}
+             "plain_actor": export(actor).cpu().state_dict(), **extra}
     _atomic_write(Path(path), lambda f: torch.save(state, f))
     return Path(path)
 

@@ -54,7 +54,8 @@ EnvFactory = Callable[..., gym.Env]
 """``env_fn(config, render_mode=None) -> gym.Env``; the trainer passes only the config."""
 METRICS = ["step", "episode", "return", "length", "q_loss", "actor_loss", "sym_loss", "alpha_loss", "alpha", "entropy"]
 EVAL_METRICS = ["step", "wall_s", "length", "min_length", "max_length", "return"]
-EVAL_SEED = 10_000  # evaluation episodes use other reset seeds than training
+BEST_POLICY = "best_policy.pt"  # the policy of the best periodic evaluation so far (its row under "eval")
+EVAL_SEED = 10_000  # the periodic evaluation's starts: other reset seeds than training's (which stop_eval_length reads)
 
 
 class TrainingDiverged(RuntimeError):
@@ -183,6 +184,7 @@ class Trainer:
         self.update_credit = self.elapsed = 0.0
         self.last_stats: dict[str, float] = {}
         self.checkpoint_path: Path | None = None
+        self.best_eval_length = -math.inf  # of the periodic evaluation; its policy is RUN/best_policy.pt
 
         metrics, evals = self.run_dir / "metrics.csv", self.run_dir / "eval.csv"
         if resume:
@@ -216,6 +218,9 @@ class Trainer:
         for file, key in ((metrics, "metrics_bytes"), (evals, "eval_bytes")):
             with open(file, "r+b") as f:  # drop rows logged after the checkpoint; they will be rewritten
                 f.truncate(state[key])
+        best = self.run_dir / BEST_POLICY
+        if best.is_file():  # a best policy stays the best even if its evaluation came after the checkpoint
+            self.best_eval_length = load_checkpoint(best)["eval"]["length"]
 
     def _save(self) -> None:
         self._metrics_file.flush()
@@ -299,6 +304,10 @@ class Trainer:
                "return": float(np.mean(returns))}
         self._log(row, "eval", self._evals, EVAL_METRICS)
         self._eval_file.flush()
+        if row["length"] > self.best_eval_length:
+            self.best_eval_length = row["length"]
+            save_policy(self.run_dir / BEST_POLICY, self.meta, self.config.to_dict(), self.step, self.agent.actor,
+                        eval=row)
         return row
 
     def run(self, progress: bool = True, callback: Callable[[int], None] | None = None) -> SACAgent:
