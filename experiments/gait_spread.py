@@ -28,8 +28,8 @@ import numpy as np
 
 from symslip.analysis.gait import across_seeds
 
-PROPS = ("forward_speed", "stride_period", "flight_fraction", "com_height", "com_height_std", "xdot_std",
-         "cost_of_transport", "periodicity_z", "periodicity_xdot")
+PROPS = ("forward_speed", "upright_fraction", "stride_period", "flight_fraction", "com_height", "com_height_std",
+         "xdot_std", "cost_of_transport", "periodicity_z", "periodicity_xdot")
 CHANNELS = {"ẋ": 0, "ż": 2, "k_y/m": 4}  # columns of the profile: base-frame v (3), k / m (3)
 
 
@@ -52,7 +52,7 @@ def gait(run: Path) -> dict:
     cache = run / "gait.json"
     if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
         cached = json.loads(cache.read_text())
-        if "xdot_std" in cached["properties"]:
+        if "upright_fraction" in cached["properties"]:
             return cached
     out = gait_properties(run)
     cache.write_text(json.dumps(out, indent=2) + "\n")
@@ -204,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
          "stats": stats}, indent=2) + "\n")
     md = (table(stats) + "\n\nProperties: mean ± std across the seeds whose gait rollout (one deterministic "
           "1 000-step episode, fresh start seed 10 000) lasted one SLIP period + 20 steps; stride_period [s]: mean "
-          "time between touch-downs of a foot; com_height, its std and the std of ẋ [m, m, m/s] describe the "
+          "time between touch-downs of a foot; upright_fraction: steps with the base's up axis within 60° of vertical "
+          "(a gait with less than 0.95 is called tumbling); com_height, its std and the std of ẋ [m, m, m/s] describe the "
           "centre of mass's trajectory without reference to the SLIP phase.\n")
     (args.out / "summary.md").write_text(md)
     plot_profiles(groups, args.out)

@@ -111,7 +111,7 @@ def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):
         d.mkdir(parents=True)
         (d / "policy.pt").write_bytes(b"")
         (d / "summary.json").write_text(json.dumps({"final": {"episode_length": length}}))
-        props = {"episode_length": length, "xdot_std": 0.1, **gait}
+        props = {"episode_length": length, "upright_fraction": 1.0, **gait}
         (d / "gait.json").write_text(json.dumps({"properties": props, "profile": profile}))  # newer than policy.pt
 
     run("slip", 0, 1000.0, {"periodicity_z": 0.9, "contact_corr_diagonal": 0.8, "gait": "trot"})

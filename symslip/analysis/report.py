@@ -31,9 +31,10 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
     measure its gait.
 
     Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
-    ground, cost of transport, CoM height and its std, std of the forward velocity, periodicity of
-    CoM height and forward velocity at the SLIP period, stride period, contact correlations and the
-    gait class) and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
+    ground, cost of transport, CoM height and its std, std of the forward velocity, the fraction of
+    steps with the base upright (its up axis within 60° of vertical), periodicity of CoM height and
+    forward velocity at the SLIP period, stride period, contact correlations and the gait class,
+    ``tumbling`` when the base is upright in under 95 % of the steps) and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -43,7 +44,7 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         actor = load_actor(path, env, config, state)
         u = env.unwrapped
         obs, info = env.reset(seed=seed)
-        com, contacts, phase, power, vel = [info["com_state"]], [], [], [], []
+        com, contacts, phase, power, vel, up = [info["com_state"]], [], [], [], [], []
         lay = u.symmetry.obs_layout
         done = False
         while not done:
@@ -53,6 +54,8 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
             parts = lay.split(obs)
             com.append(info["com_state"])
             contacts.append(parts["contacts"])
+            r6 = parts["R_B"]  # the base rotation's first two columns: its up axis is their cross product
+            up.append(float(np.cross(r6[:3], r6[3:])[2]))
             phase.append(float(np.arctan2(parts["phase"][1], parts["phase"][0])))
             power.append(info["power"])
             h = parts["h_G"] / u.robot.mass  # base-frame linear velocity and angular momentum / m
@@ -62,7 +65,8 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         props = {"episode_length": float(n), "forward_speed": float(np.mean(com[1:, 3])),
                  "flight_fraction": float(np.mean(np.asarray(contacts).sum(axis=1) == 0)),  # no foot on the ground
                  "com_height": float(np.mean(com[1:, 2])), "com_height_std": float(np.std(com[1:, 2])),
-                 "xdot_std": float(np.std(com[1:, 3]))}
+                 "xdot_std": float(np.std(com[1:, 3])),
+                 "upright_fraction": float(np.mean(np.asarray(up) > 0.5))}  # base up axis within 60° of vertical
         dist = float(np.sign(config.speed) * (com[-1, 0] - com[0, 0]))
         props["cost_of_transport"] = cost_of_transport(np.asarray(power), u.dt, u.robot.mass, dist)
         period = u.reference.gait.period
@@ -71,7 +75,7 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
             props.update({f"periodicity_{k}": v for k, v in per.items()})
             coord = limb_coordination(np.asarray(contacts), u.robot.feet)
             props.update({f"contact_corr_{k}": v for k, v in coord.correlations.items()})
-            props["gait"] = coord.gait
+            props["gait"] = coord.gait if props["upright_fraction"] >= 0.95 else "tumbling"  # feet say little then
             stride = stride_period(np.asarray(contacts), u.dt)
             if stride is not None:
                 props["stride_period"] = stride
