@@ -62,24 +62,27 @@ def gait(run: Path) -> dict:
 def load_group(folder: Path) -> list[dict]:
     """One dict per seed: its seed number, final evaluation (summary.json), gait properties and profile."""
     runs = []
-    for f in sorted(folder.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:])):
+    for seed, f in sorted((int(f.parent.name[4:]), f) for f in folder.glob("seed*/summary.json")):
         g = gait(f.parent)
-        runs.append({"seed": int(f.parent.name[4:]), "final": json.loads(f.read_text())["final"],
+        runs.append({"seed": seed, "final": json.loads(f.read_text())["final"],
                      "gait": g["properties"], "profile": g["profile"]})
     return runs
 
 
+def measured(runs: list[dict]) -> list[dict]:
+    """The seeds whose gait rollout lasted one SLIP period + 20 steps (so periodicity was measured)."""
+    return [r for r in runs if "periodicity_z" in r["gait"]]
+
+
 def group_stats(runs: list[dict]) -> dict:
     """Across-seed statistics of one group; gait properties over the seeds with a measured gait."""
-    measured = [r for r in runs if "periodicity_z" in r["gait"]]
-    props = across_seeds([{k: v for k, v in r["gait"].items() if isinstance(v, float)} for r in measured])
-    out = {"trained": len(runs), "measured": [r["seed"] for r in measured],
+    props = across_seeds([{k: v for k, v in r["gait"].items() if isinstance(v, float)} for r in measured(runs)])
+    return {"trained": len(runs), "measured": [r["seed"] for r in measured(runs)],
            "eval_length": across_seeds([{"x": r["final"]["episode_length"]} for r in runs]).get("x"),
            "properties": {k: props[k] for k in PROPS if k in props},
            "contact_correlations": {k[len("contact_corr_"):]: v for k, v in props.items()
                                     if k.startswith("contact_corr_")},
-           "gaits": dict(Counter(r["gait"]["gait"] for r in measured))}
-    return out
+           "gaits": dict(Counter(r["gait"]["gait"] for r in measured(runs)))}
 
 
 def _ms(s: dict | None) -> str:
@@ -110,9 +113,7 @@ def plot_profiles(groups: dict[str, list[dict]], out: Path) -> Path:
     fig, axes = plt.subplots(len(CHANNELS), len(groups), figsize=(3.2 * len(groups), 2.4 * len(CHANNELS)),
                              sharex=True, sharey="row", squeeze=False)
     for j, (label, runs) in enumerate(groups.items()):
-        for r in runs:
-            if "periodicity_z" not in r["gait"]:
-                continue
+        for r in measured(runs):
             mean = np.asarray(r["profile"]["mean"])
             for i, c in enumerate(CHANNELS.values()):
                 axes[i, j].plot(r["profile"]["phase"], mean[:, c], alpha=0.8, label=f"seed {r['seed']}")
@@ -138,13 +139,11 @@ def plot_properties(groups: dict[str, list[dict]], out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from symslip.analysis.report import dots_with_mean
+
     fig, axes = plt.subplots(1, len(PROPS), figsize=(2.6 * len(PROPS), 3.6), squeeze=False)
     for ax, key in zip(axes[0], PROPS):
-        for j, runs in enumerate(groups.values()):
-            vals = [r["gait"][key] for r in runs if key in r["gait"] and np.isfinite(r["gait"][key])]
-            ax.scatter(np.full(len(vals), j), vals, color="k", s=10, zorder=3)
-            if vals:
-                ax.bar(j, np.mean(vals), alpha=0.4)
+        dots_with_mean(ax, [[r["gait"][key] for r in measured(runs) if key in r["gait"]] for runs in groups.values()])
         ax.set_xticks(range(len(groups)), list(groups), rotation=60, ha="right", fontsize=7)
         ax.set_title(key, fontsize=9)
         ax.grid(alpha=0.3, axis="y")

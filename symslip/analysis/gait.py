@@ -121,4 +121,3 @@ def across_seeds(per_seed: list[dict[str, float]]) -> dict[str, dict[str, float]
         if len(vals):
             out[key] = {"mean": float(vals.mean()), "std": float(vals.std()), "var": float(vals.var()), "n": len(vals)}
     return out
-

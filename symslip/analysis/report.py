@@ -34,7 +34,8 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
     ground, cost of transport, CoM height and its std, std of the forward velocity, the fraction of
     steps with the base upright (its up axis within 60° of vertical), periodicity of CoM height and
     forward velocity at the SLIP period, stride period, contact correlations and the gait class,
-    ``tumbling`` when the base is upright in under 95 % of the steps) and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
+    ``tumbling`` when the base is upright in under 95 % of the steps) and the phase-binned
+    base-frame centroidal velocities ``profile`` (for Fig. 5).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -152,6 +153,15 @@ def plot_curves_across_seeds(trials: list[dict], out: Path) -> list[Path]:
     return paths
 
 
+def dots_with_mean(ax, columns: list[list[float]]) -> None:
+    """One dot per value and a bar at the mean of each column's finite values, column i at x = i."""
+    for i, values in enumerate(columns):
+        vals = [v for v in values if np.isfinite(v)]
+        ax.scatter(np.full(len(vals), i), vals, color="k", s=12, zorder=3)
+        if vals:
+            ax.bar(i, np.mean(vals), alpha=0.5)
+
+
 def plot_cot(rows: dict, out: Path) -> Path:
     import matplotlib
 
@@ -160,11 +170,7 @@ def plot_cot(rows: dict, out: Path) -> Path:
 
     variants = sorted(rows)
     fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(variants)), 4))
-    for i, v in enumerate(variants):
-        cots = [p["cost_of_transport"] for p in rows[v] if np.isfinite(p.get("cost_of_transport", np.nan))]
-        ax.scatter(np.full(len(cots), i), cots, color="k", s=12, zorder=3)
-        if cots:
-            ax.bar(i, np.mean(cots), alpha=0.5)
+    dots_with_mean(ax, [[p.get("cost_of_transport", np.nan) for p in rows[v]] for v in variants])
     ax.set_xticks(range(len(variants)), [f"{v[1]:g} m/s\n{_label(v).replace(', ', chr(10))}" for v in variants],
                   fontsize=7)
     ax.set_ylabel("cost of transport")

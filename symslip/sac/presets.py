@@ -9,7 +9,8 @@ PRESETS: dict[str, dict] = {
     "default": {
         "symmetry": "equivariant",
         "action": "pd", "observation": "joint_velocity", "start": "flight", "exploration": "pink",
-        "n_envs": 8, "utd_ratio": 0.25, "n_step": 3, "critic_norm": "layer", "epsilon_start": 1.5, "curriculum_steps": 100_000,
+        "n_envs": 8, "utd_ratio": 0.25, "n_step": 3, "critic_norm": "layer",
+        "epsilon_start": 1.5, "curriculum_steps": 100_000,
         "eval_interval": 5_000,
     },
 }
