@@ -123,10 +123,11 @@ def test_same_seed_same_rollout_and_independent_envs():
 
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
+GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5}
 
 
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
-                                           ("bolt", LATERAL), ("solo", LATERAL)])
+                                           ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT)])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -275,3 +276,82 @@ def test_feasible_reference_is_the_searched_orbit_at_the_same_speed():
     obs, info = env.reset(seed=0)
     assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
     env.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_gait_clock_alternates_the_card_stance_sets(robot):
+    """clock="legs": each foot's stride phase ψ_f; the set carrying the stance alternates each SLIP
+    cycle, the two sets are the card's alternating_stances, and both leading sides are drawn."""
+    env = make_env(robot, speed=SPEEDS[robot], action="pd", clock="legs", epsilon=10.0)
+    u = env.unwrapped
+    lay = u.symmetry.obs_layout
+    assert [f.name for f in lay.fields[-2:]] == ["clock_cos", "clock_sin"]
+    feet_rep = lay.fields[[f.name for f in lay.fields].index("contacts")].rep
+    assert lay.fields[-1].rep is feet_rep and lay.fields[-2].rep is feet_rep  # derived, not written anew
+    sets = [[u.robot.feet.index(f) for f in s] for s in u.robot.alternating_stances]
+    leads = set()
+    for seed in range(8):
+        obs, _ = env.reset(seed=seed)
+        leads.add(u._lead)
+        cycles, carriers = [], []
+        for _ in range(120):
+            obs, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+            parts = lay.split(obs)
+            psi = np.arctan2(parts["clock_sin"], parts["clock_cos"]) % (2 * np.pi)
+            carrying = info["carrying"]
+            assert np.allclose(parts["clock_cos"] ** 2 + parts["clock_sin"] ** 2, 1.0, atol=1e-6)
+            # a carrying foot is in the second half of its stride: ψ = (φ + 2π) / 2 ≥ π
+            assert np.all((psi >= np.pi - 1e-6) == (carrying > 0.5))
+            assert sorted(np.flatnonzero(carrying).tolist()) in [sorted(s) for s in sets]
+            cycles.append(u.reference.cycle[u._step])
+            carriers.append(tuple(carrying))
+            if terminated:
+                break
+        for (c0, a), (c1, b) in zip(zip(cycles, carriers), zip(cycles[1:], carriers[1:])):
+            assert (a == b) == (c0 == c1)  # the carrying set changes exactly when the SLIP cycle does
+    assert leads == {0, 1}
+    env.close()
+
+
+def test_stance_reward_scales_r_p_by_the_off_sets_ground_contact():
+    """r(w) = r(0)·(1 − w·share of the off set's feet on the ground), same start, same actions."""
+    actions = np.random.default_rng(1).uniform(-0.5, 0.5, (80, 6))
+    envs = [make_env("bolt", action="pd", epsilon=10.0, clock="legs", stance_reward=w) for w in (0.0, 0.5)]
+    for env in envs:
+        env.reset(seed=3)
+    penalised = 0
+    for a in actions:
+        (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
+        assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
+        off = 1.0 - i1["carrying"]
+        share = float(off @ i1["contacts"]) / off.sum()
+        assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
+        penalised += share > 0
+        if t0:
+            break
+    assert penalised > 0  # the rollout did put an off foot down
+    for env in envs:
+        env.close()
+
+
+def test_gait_lever_errors_are_named(tmp_path):
+    with pytest.raises(ValueError, match="unknown clock 'stride'; valid: 'none', 'legs'"):
+        make_env("bolt", clock="stride")
+    with pytest.raises(ValueError, match="stance_reward"):
+        make_env("bolt", stance_reward=2.0)
+    import yaml
+
+    from symslip.robots import RobotError, load_robot
+
+    card = yaml.safe_load(load_robot("bolt").card_path.read_text())
+    card["urdf"] = str(load_robot("bolt").urdf_path)
+    del card["alternating_stances"]
+    path = tmp_path / "bolt_plain.yaml"
+    path.write_text(yaml.safe_dump(card))
+    with pytest.raises(ValueError, match="alternating_stances"):
+        make_env(str(path), clock="legs")
+    card["alternating_stances"] = [["FL_FOOT", "FR_FOOT"], []]
+    path = tmp_path / "bolt_bad.yaml"  # a new path: cards are cached by path
+    path.write_text(yaml.safe_dump(card))
+    with pytest.raises(RobotError, match="alternating_stances"):
+        load_robot(path)

@@ -17,6 +17,18 @@ nominal posture's feet clear the ground (``start="flight"``; the apex alone when
 of the orbit family at the same speed whose stance force per leg is closest to what the legs'
 actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
 its stiffer leg also narrows the bound, whose widths scale with the reference's velocity swings.
+
+Gait levers (deviations from the paper, which prescribes no limb coordination; off by default). The
+card's ``alternating_stances`` names two foot sets (Bolt: one leg each; Solo: the diagonal pairs) that
+carry alternate SLIP stances: set (k + ℓ) mod 2 carries the stance of cycle k, the leading side
+ℓ ∈ {0, 1} drawn at every reset, so the start distribution stays mirror-symmetric. A reflection
+maps the feet onto the feet, the sets onto themselves or onto each other (then ℓ flips).
+``clock="legs"`` appends each foot's stride phase ψ_f = (φ + 2π·[f carries this cycle's stance]) / 2
+as fields ``clock_cos``, ``clock_sin`` with the feet's permutation representation (a stride is two
+SLIP cycles; ψ_f ∈ [3π/2, 2π) in the foot's own stance), so an equivariant policy can tell the
+legs' roles apart. ``stance_reward=w`` multiplies r_P by 1 − w·(share of the off set's feet on the
+ground), the off set being the one not carrying the current cycle's stance: the template's
+``n_stance_legs`` legs, alternating.
 """
 from __future__ import annotations
 
@@ -51,9 +63,11 @@ class LocomotionConfig:
     start: str = "apex"
     reference: str = "paper"
     apex_height: float = DEFAULT_APEX_HEIGHT
+    clock: str = "none"
+    stance_reward: float = 0.0
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
+LEVERS = {"clock": ("none", "legs"), "action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
           "reference": ("paper", "feasible")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
@@ -73,7 +87,8 @@ class LocomotionEnv(gym.Env):
                  epsilon: float | None = None, control_hz: float = 200.0, substeps: int = 5,
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
-                 reference: str = "paper", render_mode: str | None = None, sim: SimConfig | None = None):
+                 reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
+                 render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -82,8 +97,10 @@ class LocomotionEnv(gym.Env):
         if max_episode_steps < 1 or substeps < 1 or control_hz <= 0:
             raise ValueError("max_episode_steps and substeps must be >= 1 and control_hz > 0")
         for name, value in (("action", action), ("observation", observation), ("start", start),
-                            ("reference", reference)):
+                            ("reference", reference), ("clock", clock)):
             _check_lever(name, value)
+        if not 0.0 <= float(stance_reward) <= 1.0:
+            raise ValueError(f"stance_reward must be in [0, 1] (0: off, the paper's), got {stance_reward!r}")
         apex_height = DEFAULT_APEX_HEIGHT
         if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
             k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
@@ -93,7 +110,8 @@ class LocomotionEnv(gym.Env):
                              f"has no field 'pd' (pd: {{kp, kd, action_scale}})")
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
-                                       action, observation, start, reference, float(apex_height))
+                                       action, observation, start, reference, float(apex_height), clock,
+                                       float(stance_reward))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -113,6 +131,15 @@ class LocomotionEnv(gym.Env):
             layout = FieldLayout(layout.group, [*layout.fields, *extra], layout.name)
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
+        self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
+        if clock != "none" or stance_reward > 0:
+            self._stance_set, self._set_swap = self._alternating_stances(rs)
+            layout = self.symmetry.obs_layout
+            if clock == "legs":
+                layout = FieldLayout(layout.group, [*layout.fields, Field("clock_cos", rs.parts.feet),
+                                                    Field("clock_sin", rs.parts.feet)], layout.name)
+            self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
+        self._lead = 0
         self.layout = self.symmetry.obs_layout
         self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
         self.model = self.sim.model
@@ -133,6 +160,34 @@ class LocomotionEnv(gym.Env):
         self._start_step = self._apex_step
         self._start_steps = self._flight_starts(cycle_steps) if start == "flight" else np.array([self._apex_step])
         self._qd_scale = 1.0 / lim.velocity
+
+    def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
+        """The card's two alternating foot sets as a set index per foot, and per group element whether
+        it swaps the sets (ValueError when the card names none or an element splits a set)."""
+        robot = self.robot
+        if robot.alternating_stances is None:
+            raise ValueError(f"the gait clock and stance reward need the robot card field alternating_stances "
+                             f"(two lists of n_stance_legs feet); {robot.card_path or robot.name} has none")
+        member = np.array([0 if f in robot.alternating_stances[0] else 1 if f in robot.alternating_stances[1]
+                           else -1 for f in robot.feet])
+        if (member < 0).any():
+            raise ValueError(f"alternating_stances of {robot.name} leave feet "
+                             f"{[f for f, m in zip(robot.feet, member) if m < 0]} out")
+        swaps = []
+        for k, name in enumerate(rs.group.names):
+            perm = rs.group.feet_map(k, len(robot.feet))
+            mapped = np.empty_like(member)
+            mapped[perm] = member  # the set that foot perm[i] takes over from foot i
+            if np.array_equal(mapped, member) or np.array_equal(mapped, 1 - member):
+                swaps.append(not np.array_equal(mapped, member))
+            else:
+                raise ValueError(f"reflection {name!r} does not map the alternating stances "
+                                 f"{robot.alternating_stances} of {robot.name} onto themselves")
+        return member, np.array(swaps)
+
+    def carrying(self, step: int) -> np.ndarray:
+        """1.0 for each foot of the set that carries the stance of ``step``'s SLIP cycle."""
+        return (((self.reference.cycle[step] + self._lead) % 2) == self._stance_set).astype(float)
 
     def _flight_starts(self, cycle_steps: int) -> np.ndarray:
         """Flight steps of cycle 0 (φ < π) where the nominal posture with the CoM on the reference
@@ -171,6 +226,9 @@ class LocomotionEnv(gym.Env):
             parts.append(v[6:] * self._qd_scale)
         if self.config.observation == "lateral":
             parts.append([s_G[1] - self.reference.state[step][1]])
+        if self.config.clock == "legs":
+            psi = 0.5 * (phi + 2.0 * np.pi * self.carrying(step))
+            parts += [np.cos(psi), np.sin(psi)]
         obs = np.concatenate(parts)
         return obs.astype(np.float32), s_G
 
@@ -198,6 +256,10 @@ class LocomotionEnv(gym.Env):
         g = (options or {}).get("mirror")
         if len(self._start_steps) > 1:
             self._start_step = int(self._start_steps[self.np_random.integers(len(self._start_steps))])
+        if self._stance_set is not None:  # the leading side, mirrored with the start
+            self._lead = int(self.np_random.integers(2))
+            if g is not None and self._set_swap[self._group.index(g)]:
+                self._lead = 1 - self._lead
         if g is None:
             q, v = self.initial_state(self.np_random)
         else:
@@ -209,7 +271,8 @@ class LocomotionEnv(gym.Env):
         self.sim.set_state(q, v)
         self._step = self._start_step
         obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)
-        return obs, {"com_state": s_G, "reference_state": self.reference.state[self._step].copy()}
+        return obs, {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
+                     "reference_grf": self.reference.grf[self._step].copy()}
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)
@@ -227,16 +290,23 @@ class LocomotionEnv(gym.Env):
             self.sim.step(tau, self.config.substeps)
         self._step += 1
         q, v = self.sim.get_state()
-        obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)
+        contacts, forces = self.sim.foot_contacts()
+        obs, s_G = self._observe(q, v, contacts, self._step)
         check = self.bound.check(s_G, self._step)
         qd = v[6:]
         r_P = max(0.0, 1.0 - np.linalg.norm(tau * qd) / self._power_norm) * max(0.0, 1.0 - np.linalg.norm(tau) / self._tau_norm)
+        if self.config.stance_reward > 0:  # the off set's feet should stay off the ground
+            off = 1.0 - self.carrying(self._step)
+            r_P *= 1.0 - self.config.stance_reward * float(off @ contacts) / float(off.sum())
         reward = float(r_P) if check.inside else 0.0
         terminated = not check.inside
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
                 "reference_in_stance": self.reference.in_stance_at(self._step), "violated": check.violated,
+                "reference_grf": self.reference.grf[self._step].copy(), "contacts": contacts, "foot_force_z": forces,
                 "torque": tau, "joint_velocity": qd, "power": float(np.sum(np.abs(tau * qd)))}
+        if self._stance_set is not None:
+            info["carrying"] = self.carrying(self._step)
         return obs, reward, terminated, truncated, info
 
     def render(self):

@@ -279,9 +279,19 @@ class Simulation:
 
     def contacts(self) -> np.ndarray:
         """1.0 for each foot touching the ground."""
-        pts = self.client.getContactPoints(self.body, self.plane)
-        touching = {p[3] for p in pts}
-        return np.array([1.0 if f in touching else 0.0 for f in self.feet])
+        return self.foot_contacts()[0]
+
+    def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per foot: 1.0 when touching the ground, and the ground's normal force on it [N] (summed
+        over its contact points, at the last physics substep)."""
+        touching, force = np.zeros(len(self.feet)), np.zeros(len(self.feet))
+        index = {f: i for i, f in enumerate(self.feet)}
+        for p in self.client.getContactPoints(self.body, self.plane):
+            i = index.get(p[3])
+            if i is not None:
+                touching[i] = 1.0
+                force[i] += p[9]
+        return touching, force
 
     def render(self, target: np.ndarray, width: int = 480, height: int = 360) -> np.ndarray:
         """RGB frame from a camera beside the robot, looking at ``target`` (CPU TinyRenderer)."""

@@ -79,6 +79,10 @@ class Robot:
     speeds: tuple[float, ...]
     card_path: Path | None = None
     pd: PDGains | None = None
+    alternating_stances: tuple[tuple[str, ...], tuple[str, ...]] | None = None
+    """The two foot sets that carry alternate SLIP stances in the template's gait (card field
+    ``alternating_stances``; Bolt: one leg each, a run; Solo: the diagonal pairs, a trot), read by the
+    env's gait clock and stance-leg reward; None when the card names none."""
     mass: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -200,6 +204,17 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         if absent:
             raise RobotError(f"robot card field 'pd'{where} lacks {absent} (pd: {{kp, kd, action_scale}})")
         pd = PDGains(*(_per_joint(gains[k], n, f"pd.{k}") for k in ("kp", "kd", "action_scale")))
+    stances = None
+    if card.get("alternating_stances") is not None:
+        sets = card["alternating_stances"]
+        if (not isinstance(sets, (list, tuple)) or len(sets) != 2
+                or any(not isinstance(x, (list, tuple)) or len(x) != n_stance for x in sets)):
+            raise RobotError(f"alternating_stances{where} must be two lists of n_stance_legs = {n_stance} feet, "
+                             f"got {sets!r}")
+        named = [f for x in sets for f in x]
+        if sorted(named) != sorted(set(named)) or not set(named) <= set(feet):
+            raise RobotError(f"alternating_stances{where} must name distinct feet of {list(feet)}, got {sets!r}")
+        stances = (tuple(sets[0]), tuple(sets[1]))
     return Robot(
         name=str(card["name"]),
         urdf_path=urdf_path,
@@ -213,6 +228,7 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         speeds=tuple(float(s) for s in card.get("speeds", ())),
         card_path=card_path,
         pd=pd,
+        alternating_stances=stances,
     )
 
 

@@ -35,6 +35,8 @@ class SACConfig:
     observation: str = "paper"            # "paper" | "joint_velocity": the paper's + q̇/q̇_max | "lateral": also y_G − y_S
     start: str = "apex"                   # "apex" (paper) | "flight": a random flight step of the first cycle
     reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
+    clock: str = "none"                   # "none" (paper) | "legs": per-foot stride phases of the alternating stances
+    stance_reward: float = 0.0            # w: r_P × (1 − w·share of the off stance set's feet on the ground); 0: paper
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
@@ -89,7 +91,7 @@ class SACConfig:
         self.modes  # noqa: B018  (raises on a bad mode string)
         from symslip.sac.collector import EXPLORATION
 
-        # action / observation / start / reference are the env's levers: the env checks them when it is built.
+        # action / observation / start / reference / clock are the env's levers: the env checks them when it is built.
         from symslip.sac.symmetry import CRITIC_NORMS
 
         choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto"), "critic_norm": CRITIC_NORMS}
@@ -107,7 +109,8 @@ class SACConfig:
                   "curriculum_steps": self.curriculum_steps >= 0, "eval_interval": self.eval_interval >= 0,
                   "eval_episodes": self.eval_episodes >= 1, "time_limit_s": self.time_limit_s >= 0,
                   "stop_eval_length": self.stop_eval_length >= 0,
-                  "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0}
+                  "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0,
+                  "stance_reward": 0 <= self.stance_reward <= 1}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}")

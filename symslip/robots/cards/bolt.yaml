@@ -4,6 +4,7 @@ urdf: bolt_description/robots/bolt.urdf
 feet: [FL_FOOT, FR_FOOT]
 r0: 0.35                      # hip height [m]
 n_stance_legs: 1              # legs touching the ground together in SLIP stance
+alternating_stances: [[FL_FOOT], [FR_FOOT]]   # a run: one leg per SLIP stance, legs alternating
 limits:
   position: 3.141592653589793 # |q| [rad]
   velocity: 12.566370614359172 # |qdot| [rad/s] (4 pi)

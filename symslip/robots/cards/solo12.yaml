@@ -4,6 +4,7 @@ urdf: solo_description/robots/solo12.urdf
 feet: [FL_FOOT, FR_FOOT, HL_FOOT, HR_FOOT]
 r0: 0.24
 n_stance_legs: 2
+alternating_stances: [[FL_FOOT, HR_FOOT], [FR_FOOT, HL_FOOT]]   # a trot: diagonal pairs alternating
 limits:
   position: 3.141592653589793
   velocity: 12.566370614359172
