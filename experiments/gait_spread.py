@@ -30,6 +30,9 @@ from symslip.analysis.gait import across_seeds
 
 PROPS = ("forward_speed", "upright_fraction", "stride_period", "flight_fraction", "com_height", "com_height_std",
          "xdot_std", "cost_of_transport", "periodicity_z", "periodicity_xdot")
+GAIT_COLUMNS = ("alternation_fraction", "double_support_fraction", "peak_grf_ratio", "mirror_asymmetry_lag0",
+                "mirror_asymmetry_half_stride")
+"""Gait-instrument columns of the table (symslip/analysis/gait.py defines them)."""
 CHANNELS = {"ẋ": 0, "ż": 2, "k_y/m": 4}  # columns of the profile: base-frame v (3), k / m (3)
 
 
@@ -44,26 +47,36 @@ def parse_group(text: str) -> tuple[str, Path]:
     return label, path
 
 
-def gait(run: Path) -> dict:
+LEGACY_GAITS = {"alternating", "hopping"}
+"""Gait classes of the instrument before ``GAIT_PROPERTIES_VERSION`` 2: caches that name them are redone."""
+
+
+def gait(run: Path, refresh: bool = False) -> dict:
     """``gait_properties`` of the run's final policy, cached in RUN/gait.json (redone when policy.pt
-    is newer or the cache lacks a property measured today)."""
-    from symslip.analysis.report import gait_properties
+    is newer, the cache is from an older ``gait_properties`` version — one without a version only
+    when it names a gait class of the old instrument or lacks ``upright_fraction`` —, or ``refresh``)."""
+    from symslip.analysis.report import GAIT_PROPERTIES_VERSION, gait_properties
 
     cache = run / "gait.json"
-    if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
+    if not refresh and cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
         cached = json.loads(cache.read_text())
-        if "upright_fraction" in cached["properties"]:
+        props = cached["properties"]
+        if "version" in cached:
+            fresh = cached["version"] == GAIT_PROPERTIES_VERSION
+        else:
+            fresh = "upright_fraction" in props and props.get("gait") not in LEGACY_GAITS
+        if fresh:
             return cached
     out = gait_properties(run)
     cache.write_text(json.dumps(out, indent=2) + "\n")
     return out
 
 
-def load_group(folder: Path) -> list[dict]:
+def load_group(folder: Path, refresh: bool = False) -> list[dict]:
     """One dict per seed: its seed number, final evaluation (summary.json), gait properties and profile."""
     runs = []
     for seed, f in sorted((int(f.parent.name[4:]), f) for f in folder.glob("seed*/summary.json")):
-        g = gait(f.parent)
+        g = gait(f.parent, refresh)
         runs.append({"seed": seed, "final": json.loads(f.read_text())["final"],
                      "gait": g["properties"], "profile": g["profile"]})
     return runs
@@ -80,9 +93,11 @@ def group_stats(runs: list[dict]) -> dict:
     return {"trained": len(runs), "measured": [r["seed"] for r in measured(runs)],
            "eval_length": across_seeds([{"x": r["final"]["episode_length"]} for r in runs]).get("x"),
            "properties": {k: props[k] for k in PROPS if k in props},
+           "gait_columns": {k: props[k] for k in GAIT_COLUMNS if k in props},
+           "gait_per_seed": {r["seed"]: r["gait"].get("gait", "—") for r in measured(runs)},
            "contact_correlations": {k[len("contact_corr_"):]: v for k, v in props.items()
                                     if k.startswith("contact_corr_")},
-           "gaits": dict(Counter(r["gait"]["gait"] for r in measured(runs)))}
+           "gaits": dict(Counter(r["gait"].get("gait", "—") for r in measured(runs)))}
 
 
 def _ms(s: dict | None) -> str:
@@ -91,15 +106,17 @@ def _ms(s: dict | None) -> str:
 
 def table(stats: dict[str, dict]) -> str:
     """Markdown: one row per group."""
-    head = ("| group | gait measured / trained | fresh eval length | " + " | ".join(PROPS) +
-            " | contact correlations | gaits |")
-    lines = [head, "|" + "---|" * (len(PROPS) + 5)]
+    head = ("| group | gait measured / trained | fresh eval length | " + " | ".join(PROPS + GAIT_COLUMNS) +
+            " | contact correlations | gait per seed | gaits |")
+    lines = [head, "|" + "---|" * (len(PROPS) + len(GAIT_COLUMNS) + 6)]
     for label, s in stats.items():
-        cells = [_ms(s["properties"].get(k)) for k in PROPS]
+        cells = ([_ms(s["properties"].get(k)) for k in PROPS]
+                 + [_ms(s.get("gait_columns", {}).get(k)) for k in GAIT_COLUMNS])
         corr = ", ".join(f"{k} {v['mean']:+.2f} ± {v['std']:.2f}" for k, v in s["contact_correlations"].items()) or "—"
+        per_seed = ", ".join(f"{seed}: {g}" for seed, g in s.get("gait_per_seed", {}).items()) or "—"
         gaits = ", ".join(f"{g} ×{n}" for g, n in sorted(s["gaits"].items())) or "—"
         lines.append(f"| {label} | {len(s['measured'])} / {s['trained']} | {_ms(s['eval_length'])} | "
-                     + " | ".join(cells) + f" | {corr} | {gaits} |")
+                     + " | ".join(cells) + f" | {corr} | {per_seed} | {gaits} |")
     return "\n".join(lines)
 
 
@@ -193,9 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--group", action="append", required=True, metavar="LABEL=FOLDER")
     p.add_argument("--out", type=Path, default=Path("runs/gait_spread"))
     p.add_argument("--video", action="store_true", help="also OUT/seeds.mp4: every seed's gait video side by side")
+    p.add_argument("--refresh", action="store_true", help="measure every seed's gait again (ignore RUN/gait.json)")
     args = p.parse_args(argv)
     folders = dict(map(parse_group, args.group))
-    groups = {label: load_group(folder) for label, folder in folders.items()}
+    groups = {label: load_group(folder, args.refresh) for label, folder in folders.items()}
     stats = {label: group_stats(runs) for label, runs in groups.items()}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "spread.json").write_text(json.dumps(
@@ -204,7 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     md = (table(stats) + "\n\nProperties: mean ± std across the seeds whose gait rollout (one deterministic "
           "1 000-step episode, fresh start seed 10 000) lasted one SLIP period + 20 steps; stride_period [s]: mean "
           "time between touch-downs of a foot; upright_fraction: steps with the base's up axis within 60° of vertical "
-          "(a gait with less than 0.95 is called tumbling); com_height, its std and the std of ẋ [m, m, m/s] describe the "
+          "(a gait with less than 0.95 is called tumbling); gait classes, alternation_fraction (successive "
+          "touch-downs by the other foot alone, or the other diagonal pair), double_support_fraction, peak_grf_ratio "
+          "(per-leg peak vertical force against the SLIP reference's) and mirror_asymmetry at lag 0 and half a "
+          "stride are defined in symslip/analysis/gait.py, measured after the rollout's first 100 steps when it "
+          "lasts 300; com_height, its std and the std of ẋ [m, m, m/s] describe the "
           "centre of mass's trajectory without reference to the SLIP phase.\n")
     (args.out / "summary.md").write_text(md)
     plot_profiles(groups, args.out)

@@ -74,14 +74,19 @@ def first_reach(rows: list[dict], threshold: int) -> dict | None:
 def summarise(run: Path, final_eval_episodes: int) -> dict:
     """The run's time to thresholds, final evaluation (on fresh starts) and gait; cached in
     RUN/summary.json (redone when policy.pt is newer, or the number or the starts of the final
-    episodes differ)."""
+    episodes differ; only the gait is redone when it was measured by an older ``gait_properties``)."""
     from symslip.analysis.evaluate import TEST_SEED
+    from symslip.analysis.report import GAIT_PROPERTIES_VERSION, gait_properties
 
     cache = run / "summary.json"
     if cache.is_file() and cache.stat().st_mtime >= (run / "policy.pt").stat().st_mtime:
         cached = json.loads(cache.read_text())
         final = cached["final"]
         if len(final["episode_lengths"]) == final_eval_episodes and final.get("seed") == TEST_SEED:
+            if cached.get("gait_version") != GAIT_PROPERTIES_VERSION:
+                gait = gait_properties(run)
+                cached.update(gait=gait["properties"], profile=gait["profile"], gait_version=gait["version"])
+                cache.write_text(json.dumps(cached, indent=2) + "\n")
             return cached
     out = _summarise(run, final_eval_episodes)
     cache.write_text(json.dumps(out, indent=2) + "\n")
@@ -96,13 +101,22 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
     result = evaluate(run, episodes=final_eval_episodes, video=run / "gait.mp4", video_episode="longest")
     (run / "eval.json").write_text(json.dumps(result, indent=2) + "\n")  # what `symslip eval RUN --json` writes
     gait = gait_properties(run)  # one deterministic rollout: periodicity, limb coordination, profiles
+    final = {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport", "seed",
+                                    "symmetry_error", "episode_lengths", "end_reasons")}
+    if "gait" in result:  # the fresh episodes' gait classes (those long enough to have one)
+        final["gait"] = {k: result["gait"][k] for k in ("gait", "classes", "skipped")}
     return {"run": str(run), "evals": len(rows), "last_step": int(rows[-1]["step"]) if rows else 0,
             "last_wall_s": rows[-1]["wall_s"] if rows else 0.0,
             "best_length": max((r["length"] for r in rows), default=0.0),
             "reach": {str(t): first_reach(rows, t) for t in THRESHOLDS},
-            "final": {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport", "seed",
-                                             "symmetry_error", "episode_lengths", "end_reasons")},
-            "gait": gait["properties"], "profile": gait["profile"]}
+            "final": final, "gait": gait["properties"], "profile": gait["profile"], "gait_version": gait["version"]}
+
+
+def coordination(g: dict) -> str:
+    """The gait rollout's alternation fraction (bipeds: successive touch-downs by the other foot alone;
+    quadrupeds: by the other diagonal pair) and, for quadrupeds, the diagonal pairs' contact correlation."""
+    alt = "—" if g.get("alternation_fraction") is None else f"{g['alternation_fraction']:.2f}"
+    return alt + (f" / {g['contact_corr_diagonal']:+.2f}" if "contact_corr_diagonal" in g else "")
 
 
 def table(summary: dict) -> str:
@@ -110,8 +124,9 @@ def table(summary: dict) -> str:
     from symslip.analysis.evaluate import describe_end_reasons
 
     head = "| variant | seed | " + " | ".join(f"→{t}" for t in THRESHOLDS) + \
-        " | best eval length | final eval length | ended by | forward speed | CoT | gait | periodicity z / ẋ | trained |"
-    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 10)]
+        " | best eval length | final eval length | ended by | forward speed | CoT | gait | alternation / diagonal corr " \
+        "| periodicity z / ẋ | trained |"
+    lines = [head, "|" + "---|" * (len(THRESHOLDS) + 11)]
     for label, seeds in summary["variants"].items():
         for seed, s in seeds.items():
             reach = [f"{r['step'] / 1e3:.0f}k / {r['wall_s'] / 60:.1f} min" if r else "—"
@@ -124,12 +139,13 @@ def table(summary: dict) -> str:
             ends = describe_end_reasons(f.get("end_reasons", {})) or "—"
             lines.append(f"| {label} | {seed} | " + " | ".join(reach) +
                          f" | {s['best_length']:.0f} | {f['episode_length']:.0f} | {ends} | {f['forward_speed']:.2f} | {cot} "
-                         f"| {g.get('gait', '—')} | {per} | {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
+                         f"| {g.get('gait', '—')} | {coordination(g)} | {per} "
+                         f"| {s['last_step'] / 1e3:.0f}k / {s['last_wall_s'] / 60:.1f} min |")
     return "\n".join(lines)
 
 
 SPREAD_KEYS = ("episode_length", "forward_speed", "flight_fraction", "cost_of_transport", "periodicity_z",
-               "periodicity_xdot")
+               "periodicity_xdot", "alternation_fraction", "double_support_fraction", "peak_grf_ratio")
 
 
 def spread(summary: dict) -> str:
@@ -218,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     md = table(summary) + "\n\nGait of the final policies across seeds (one deterministic 1 000-step rollout each; " \
-        "—: not measurable, the episode is shorter than one SLIP period + 20 steps):\n\n" + spread(summary)
+        "—: not measurable, the episode is shorter than one SLIP period + 20 steps, or for the gait class and " \
+        "alternation than 300 steps; gait classes, alternation, double support and the peak GRF ratio (per-leg peak " \
+        "vertical force against the SLIP reference's) as defined in symslip/analysis/gait.py):\n\n" + spread(summary)
     (args.out / "summary.md").write_text(md + "\n")
     plot(summary, args.out / "time_to_run.png")
     print(md)

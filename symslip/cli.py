@@ -197,17 +197,56 @@ _TRAIN_FLAGS = {"robot": "robot", "speed": "speed", "bound": "bound", "epsilon":
                 "symmetry": "symmetry", "steps": "total_steps", "seed": "seed"}
 
 
+def _typed(key: str, value, annotation: str):
+    """``value`` (parsed as JSON where it was) as the SACConfig field ``key`` of type ``annotation``
+    (the dataclass's annotation string), or ValueError saying what the field expects."""
+    kinds = {a.strip() for a in annotation.split("|")}
+    if value is None and "None" in kinds:
+        return None
+    if "tuple[int, ...]" in kinds:  # hidden: [256, 256], 256 or "256,256"
+        items = value if isinstance(value, list) else [value] if isinstance(value, int) else str(value).split(",")
+        try:
+            out = [json.loads(v) if isinstance(v, str) else v for v in items]
+        except json.JSONDecodeError:
+            out = None
+        if out and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in out):
+            return out
+        raise ValueError(f"field {key} expects positive integers such as [256,256] or 256,256")
+    if "bool" in kinds and isinstance(value, bool):
+        return value
+    if "int" in kinds and isinstance(value, (int, float)) and not isinstance(value, bool) and float(value).is_integer():
+        return int(value)  # 1e6 is an integer too
+    if "float" in kinds and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value) if isinstance(value, int) else value
+    if "str" in kinds:
+        return value if isinstance(value, str) else json.dumps(value)
+    if "dict" in kinds and isinstance(value, dict):
+        return value
+    raise ValueError(f"field {key} expects {annotation}")
+
+
 def parse_set(items: list[str], what: str = "--set") -> dict:
-    """key=value pairs (values parsed as JSON when they are, else kept as strings)."""
+    """key=value pairs (values parsed as JSON when they are, else kept as strings), each SACConfig
+    field's value checked against and converted to the field's type (ValueError naming the field);
+    other keys pass through (SACConfig names them as unknown)."""
+    import dataclasses
+
+    from symslip.sac.config import SACConfig
+
+    types = {f.name: str(f.type) for f in dataclasses.fields(SACConfig)}
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"{what} expects key=value, got {item!r}")
         try:
-            out[key] = json.loads(value)
+            parsed = json.loads(value)
         except json.JSONDecodeError:
-            out[key] = value
+            parsed = value
+        try:
+            out[key] = _typed(key, parsed, types[key]) if key in types else parsed
+        except ValueError as exc:
+            raise ValueError(f"{what} {item}: could not parse it: {exc}") from None
     return out
 
 
@@ -254,13 +293,16 @@ def cmd_train(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    """Evaluate a run's policy: episode length, return, speed, cost of transport, symmetry error, video."""
+    """Evaluate a run's policy: episode length, return, speed, cost of transport, symmetry error, gait, video."""
     from symslip.analysis.evaluate import describe_end_reasons, evaluate
+    from symslip.analysis.gait import describe_gait
 
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be a positive integer, got {args.episodes}")
     overrides = {k: v for k, v in (("robot", args.robot), ("speed", args.speed)) if v is not None}
     episode = args.video_episode if args.video_episode == "longest" else int(args.video_episode)
     result = evaluate(args.run, episodes=args.episodes, video=args.video, video_episode=episode, seed=args.seed,
-                      **overrides)
+                      grf=args.grf, **overrides)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
@@ -272,6 +314,12 @@ def cmd_eval(args) -> int:
           f"  cost of transport {'n/a (no forward progress)' if cot is None else f'{cot:.3f}'}\n"
           f"  symmetry error    {result['symmetry_error']:.2e}\n"
           f"  episodes ended by {describe_end_reasons(result['end_reasons'])}")
+    if "gait" in result:
+        g = result["gait"]
+        skipped = f"; {len(g['skipped'])} episode(s) too short to measure" if g["skipped"] else ""
+        print(f"  gait              {describe_gait(g)}{skipped}")
+    if "grf" in result:
+        print(f"  GRF figure        {result['grf']} (episode {result['grf_episode']})")
     if "video" in result:
         note = " (GIF: install imageio-ffmpeg for mp4)" if str(args.video).endswith(".mp4") and \
             result["video"].endswith(".gif") else ""
@@ -347,12 +395,15 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
-    e = sub.add_parser("eval", help="evaluate a trained policy (metrics, symmetry error, video)")
+    e = sub.add_parser("eval", help="evaluate a trained policy (metrics, symmetry error, gait, video)")
     e.add_argument("run", type=Path, help="run folder (its policy.pt or latest checkpoint) or a .pt file")
     e.add_argument("--episodes", type=int, default=5, help="deterministic episodes (default 5)")
     e.add_argument("--video", type=Path, help="write a video of the first episode (.mp4 needs imageio-ffmpeg, else GIF)")
     e.add_argument("--video-episode", default="0", metavar="K|longest",
                    help="which episode the video shows: its index (default 0) or 'longest'")
+    e.add_argument("--grf", type=Path, metavar="PNG",
+                   help="write a figure of the longest episode's vertical ground reaction force per leg against "
+                        "the SLIP reference's per-leg force")
     e.add_argument("--seed", type=int, default=TEST_SEED,
                    help=f"start seeds episode_seed(SEED, k); default {TEST_SEED}: fresh starts, not the periodic "
                         f"evaluation's ({EVAL_SEED}) that decided when training stopped")

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from symslip.analysis.gait import (across_seeds, autocorrelation, cost_of_transport, limb_coordination, periodicity,
+from symslip.analysis.gait import (across_seeds, autocorrelation, cost_of_transport, gait_metrics, periodicity,
                                    phase_binned, stride_period)
 
 QUAD = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
@@ -41,17 +41,17 @@ def test_periodic_vs_aperiodic():
 def test_quadruped_gait_classification(gait, offsets):
     t = np.arange(0, 3, 0.005)
     c = np.stack([square(t, 0.3, offsets[f]) for f in QUAD], axis=1)
-    assert limb_coordination(c, QUAD).gait == gait
+    assert gait_metrics(c, 0.005, QUAD)["gait"] == gait
 
 
 def test_biped_alternation_and_irregular():
     t = np.arange(0, 3, 0.005)
-    alt = np.stack([square(t, 0.4, 0), square(t, 0.4, 0.5)], axis=1)
-    assert limb_coordination(alt, ("L", "R")).gait == "alternating"
+    alt = np.stack([square(t, 0.4, 0), square(t, 0.4, 0.5)], axis=1)  # duty 0.5 each, no flight: a walk
+    assert gait_metrics(alt, 0.005, ("L", "R"))["gait"] == "walk"
     hop = np.stack([square(t, 0.4, 0)] * 2, axis=1)
-    assert limb_coordination(hop, ("L", "R")).gait == "hopping"
+    assert gait_metrics(hop, 0.005, ("L", "R"))["gait"] == "hop"
     rnd = (np.random.default_rng(1).random((t.size, 4)) > 0.5).astype(float)
-    assert limb_coordination(rnd, QUAD).gait == "irregular"
+    assert gait_metrics(rnd, 0.005, QUAD)["gait"] == "irregular"
 
 
 def test_phase_binned_recovers_profile():

@@ -1,5 +1,6 @@
 """Evaluate a trained policy: episode length, return, forward speed, cost of transport,
-measured symmetry error, and a video of the gait."""
+measured symmetry error, the gait (:func:`symslip.analysis.gait.gait_metrics` per episode), a
+ground-reaction-force figure and a video of the gait."""
 from __future__ import annotations
 
 import importlib.util
@@ -10,6 +11,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, gait_metrics, gait_window, mirror_columns,
+                                   plot_grf, summarise_gaits)
 from symslip.nets import MLPActor, export
 from symslip.sac.checkpoint import CheckpointError, check_compatible, latest_checkpoint, load_checkpoint
 from symslip.sac.config import SACConfig
@@ -93,10 +96,61 @@ def random_policy_lengths(config: SACConfig, episodes: int = 5, env_fn: EnvFacto
         env.close()
 
 
+def _gait_mirrors(symmetry) -> tuple[dict, np.ndarray | None]:
+    """The reflections a gait can be invariant under (not the identity, not those that reverse the
+    forward direction: their mirror image runs the other way) as name → g·obs, and the observation
+    columns :func:`symslip.analysis.gait.mirror_asymmetry` compares."""
+    try:
+        columns = mirror_columns(symmetry.obs_layout.slices)
+    except (AttributeError, ValueError):
+        return {}, None
+    mirrors = {}
+    for g, name in zip(symmetry.elements, symmetry.element_names):
+        if np.allclose(symmetry.obs_matrix(g), np.eye(symmetry.obs_layout.size)) or symmetry.flips_forward(g):
+            continue
+        mirrors[name] = lambda x, g=g: symmetry.mirror_obs(x, g)
+    return mirrors, columns
+
+
+def episode_gait(record: dict, env) -> dict | None:
+    """:func:`symslip.analysis.gait.gait_metrics` of one recorded episode (``record``: lists per step
+    of ``contacts``, ``forces``, ``reference_fz`` and ``obs``) after its first
+    :data:`~symslip.analysis.gait.GAIT_WARMUP_STEPS` steps; None when it is shorter than
+    :data:`~symslip.analysis.gait.GAIT_MIN_STEPS` or recorded no contacts."""
+    window = gait_window(len(record["obs"]))
+    if window is None or len(record["contacts"]) != len(record["obs"]):
+        return None
+    u = env.unwrapped
+    robot = u.robot
+    mirrors, columns = _gait_mirrors(u.symmetry)
+    have_forces = len(record["forces"]) == len(record["obs"]) and len(record["reference_fz"]) == len(record["obs"])
+    return gait_metrics(np.asarray(record["contacts"])[window], u.dt, tuple(robot.feet),
+                        forces=np.asarray(record["forces"])[window] if have_forces else None,
+                        reference_force_z=np.asarray(record["reference_fz"])[window] if have_forces else None,
+                        n_stance_legs=robot.n_stance_legs if have_forces else None, mass=robot.mass,
+                        observations=np.asarray(record["obs"])[window], mirrors=mirrors, columns=columns)
+
+
+def new_record() -> dict:
+    """An empty episode record for :func:`record_step` and :func:`episode_gait`."""
+    return {"obs": [], "contacts": [], "forces": [], "reference_fz": []}
+
+
+def record_step(record: dict, obs, info: dict) -> None:
+    """Append one step's observation, and where the env reports them (its step-info contract) the
+    foot contacts, vertical foot forces and the SLIP reference's vertical force."""
+    record["obs"].append(obs)
+    if "contacts" in info:
+        record["contacts"].append(np.asarray(info["contacts"], dtype=float))
+    if "foot_force_z" in info and "reference_grf" in info:
+        record["forces"].append(np.asarray(info["foot_force_z"], dtype=float))
+        record["reference_fz"].append(float(np.asarray(info["reference_grf"])[1]))
+
+
 @torch.no_grad()
 def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int = 25,
              env_fn: EnvFactory | None = None, seed: int = TEST_SEED, video_episode: int | str = 0,
-             **overrides) -> dict:
+             grf: Path | None = None, **overrides) -> dict:
     """Run ``episodes`` deterministic episodes (action tanh(μ(s))) of the policy in ``run``, from the
     starts ``episode_seed(seed, k)`` (default :data:`TEST_SEED`: fresh starts).
 
@@ -106,11 +160,17 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
     Returns means over episodes of episode_length, return, forward_speed (mean CoM ẋ, m/s), and
     cost_of_transport = Σ power·dt / (m g · distance travelled) over all episodes (None when the
     robot did not move forward), plus symmetry_error (see :func:`symslip.sac.symmetry.symmetry_error`)
-    over the visited states, ``end_reasons`` (:func:`end_reason` → number of episodes), and
+    over the visited states, ``end_reasons`` (:func:`end_reason` → number of episodes), ``gait``
+    (where the env reports foot contacts: :func:`symslip.analysis.gait.summarise_gaits` of the
+    episodes' :func:`episode_gait`, with each episode's metrics (None: not measured) under ``per_episode``, the
+    indices of those too short to measure under ``skipped``), a figure of the longest episode's
+    vertical ground reaction forces against the SLIP reference's if ``grf`` names a PNG, and
     ``video`` (mp4 when imageio-ffmpeg is installed, else GIF) if asked: of episode ``video_episode``
     (an index, or ``"longest"``: the episodes are then run once more to render the longest; every
     episode is deterministic, so it is the same episode).
     """
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     path = policy_file(run)
     state = load_checkpoint(path)
     config = SACConfig.from_dict({**state["config"], **overrides})
@@ -120,15 +180,18 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
         dt, mass = env.unwrapped.dt, env.unwrapped.robot.mass
         every = max(1, round(1.0 / (fps * dt)))
         lengths, returns, speeds, visited, ends = [], [], [], [], Counter()
+        gaits, longest = [], None
         energy = distance = 0.0
         for k in range(episodes):
             obs, info = env.reset(seed=episode_seed(seed, k))
             x0 = info["com_state"][0] if "com_state" in info else None
             ep_speed, ep_return, done, t = [], 0.0, False, 0
+            record = new_record()
             while not done:
                 visited.append(obs)
                 mean, _ = actor(torch.as_tensor(obs, dtype=torch.float32))
                 obs, reward, terminated, truncated, info = env.step(torch.tanh(mean).numpy())
+                record_step(record, obs, info)
                 com = np.asarray(info["com_state"])
                 x0 = com[0] if x0 is None else x0
                 ep_speed.append(com[3])
@@ -139,6 +202,10 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
             lengths.append(t)
             returns.append(ep_return)
             speeds.append(float(np.mean(ep_speed)))
+            if record["contacts"]:
+                gaits.append(episode_gait(record, env))
+                if longest is None or t > len(longest[1]["obs"]):
+                    longest = (k, record)
         states = torch.as_tensor(np.asarray(visited, dtype=np.float32))
         states = states[torch.linspace(0, len(states) - 1, min(len(states), 4096)).long()]
         result = {"run": str(path), "robot": state["meta"]["robot"], "episodes": episodes, "seed": seed,
@@ -148,6 +215,26 @@ def evaluate(run: Path, episodes: int = 5, video: Path | None = None, fps: int =
                   "cost_of_transport": energy / (mass * GRAVITY * distance) if distance > 0 else None,
                   "symmetry_error": symmetry_error(actor, env.unwrapped.symmetry, states),
                   "episode_lengths": lengths, "returns": returns, "end_reasons": dict(ends.most_common())}
+        if gaits:
+            skipped = [k for k, m in enumerate(gaits) if m is None]
+            result["gait"] = {**summarise_gaits(gaits), "skipped": skipped,
+                              "note": f"first {GAIT_WARMUP_STEPS} steps of each episode dropped; episodes under "
+                                      f"{GAIT_MIN_STEPS} steps not measured"
+                                      + (f" ({len(skipped)} of {episodes})" if skipped else ""),
+                              "per_episode": gaits}
+        if grf:
+            if longest is None or not longest[1]["forces"]:
+                raise ValueError("grf: the env reports no foot forces (info['foot_force_z'], info['reference_grf'])")
+            k, record = longest
+            u = env.unwrapped
+            start = GAIT_WARMUP_STEPS if len(record["forces"]) >= GAIT_MIN_STEPS else 0
+            result["grf"] = str(plot_grf(
+                np.asarray(record["forces"])[start:], np.asarray(record["reference_fz"])[start:], dt,
+                tuple(u.robot.feet), u.robot.n_stance_legs, Path(grf), contacts=np.asarray(record["contacts"])[start:],
+                mass=mass, start_step=start,
+                title=f"{result['robot']}, episode {k} ({len(record['forces'])} steps): vertical GRF per leg "
+                      f"against the SLIP reference's F_z / {u.robot.n_stance_legs}"))
+            result["grf_episode"] = k
         if video:
             k = int(np.argmax(lengths)) if video_episode == "longest" else int(video_episode)
             if not 0 <= k < episodes:

@@ -14,14 +14,38 @@ import numpy as np
 import torch
 
 from symslip.analysis.curves import episode_rows
-from symslip.analysis.evaluate import load_actor, policy_file
-from symslip.analysis.gait import (across_seeds, cost_of_transport, limb_coordination, periodicity,
-                                   phase_binned, stride_period)
+from symslip.analysis.evaluate import episode_gait, load_actor, new_record, policy_file, record_step
+from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, across_seeds, cost_of_transport, periodicity,
+                                   phase_binned)
 from symslip.sac.checkpoint import load_checkpoint
 from symslip.sac.config import SACConfig
 from symslip.sac.trainer import EVAL_SEED, make_config_env
 
 VARIANT_KEYS = ("robot", "speed", "bound", "symmetry")
+
+
+GAIT_PROPERTIES_VERSION = 2
+"""Bumped when :func:`gait_properties` measures something new: caches of older versions are redone."""
+
+GAIT_SCALARS = ("stride_period", "alternation_fraction", "together_fraction", "single_support_fraction",
+                "double_support_fraction", "peak_grf_ratio", "peak_grf_ratio_smoothed", "peak_grf_per_leg_mg",
+                "reference_peak_grf_per_leg_mg",
+                "grf_rmse_mg", "grf_rmse_stance_mg", "mirror_asymmetry_lag0", "mirror_asymmetry_half_stride")
+"""Scalars of :func:`symslip.analysis.gait.gait_metrics` that :func:`gait_properties` reports as they are."""
+
+
+def _gait_props(m: dict) -> dict:
+    """The flat properties of :func:`symslip.analysis.gait.gait_metrics`'s ``m`` (floats, the class,
+    and the phase offsets as a dict: a circular quantity, not averaged across seeds as a float)."""
+    props = {k: float(m[k]) for k in GAIT_SCALARS if m.get(k) is not None}
+    props["flight_fraction"] = m["flight_fraction"]
+    props.update({f"contact_corr_{k}": v for k, v in m["contact_correlations"].items()})
+    props.update({f"duty_factor_{f}": v for f, v in m["duty_factors"].items()})
+    props.update({f"support_fraction_{n}": v for n, v in enumerate(m["support_fractions"])})
+    if m["phase_offsets"] is not None:
+        props["phase_offsets"], props["phase_offset_peaks"] = m["phase_offsets"], m["phase_offset_peaks"]
+    props["gait"] = m["gait"]
+    return props
 
 
 @torch.no_grad()
@@ -33,9 +57,14 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
     Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
     ground, cost of transport, CoM height and its std, std of the forward velocity, the fraction of
     steps with the base upright (its up axis within 60° of vertical), periodicity of CoM height and
-    forward velocity at the SLIP period, stride period, contact correlations and the gait class,
-    ``tumbling`` when the base is upright in under 95 % of the steps) and the phase-binned
-    base-frame centroidal velocities ``profile`` (for Fig. 5).
+    forward velocity at the SLIP period when the episode lasts one period + 20 steps) and, when it
+    lasts :data:`~symslip.analysis.gait.GAIT_MIN_STEPS`, the gait measured by
+    :func:`symslip.analysis.evaluate.episode_gait` after its first
+    :data:`~symslip.analysis.gait.GAIT_WARMUP_STEPS` steps (:func:`_gait_props`: stride period,
+    contact correlations ``contact_corr_*``, alternation, support fractions — ``flight_fraction``
+    then over those steps —, duty factors, phase offsets, peak GRF against the SLIP reference's,
+    mirror asymmetry, and ``gait``: the class, or ``tumbling`` when the base is upright in under 95 %
+    of the steps); and the phase-binned base-frame centroidal velocities ``profile`` (for Fig. 5).
     """
     path = policy_file(run)
     state = load_checkpoint(path)
@@ -46,6 +75,7 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         u = env.unwrapped
         obs, info = env.reset(seed=seed)
         com, contacts, phase, power, vel, up = [info["com_state"]], [], [], [], [], []
+        record = new_record()
         lay = u.symmetry.obs_layout
         done = False
         while not done:
@@ -53,8 +83,11 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
             obs, _, terminated, truncated, info = env.step(torch.tanh(mean).numpy())
             done = terminated or truncated
             parts = lay.split(obs)
+            if "contacts" not in info:  # an env without the step-info contract: the observed contacts
+                info = {**info, "contacts": parts["contacts"]}
+            record_step(record, obs, info)
             com.append(info["com_state"])
-            contacts.append(parts["contacts"])
+            contacts.append(info["contacts"])
             r6 = parts["R_B"]  # the base rotation's first two columns: its up axis is their cross product
             up.append(float(np.cross(r6[:3], r6[3:])[2]))
             phase.append(float(np.arctan2(parts["phase"][1], parts["phase"][0])))
@@ -74,14 +107,14 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         if n >= period / u.dt + 20:  # at least 20 samples overlap at a lag of one SLIP period
             per = periodicity({"z": com[1:, 2], "xdot": com[1:, 3]}, u.dt, period)
             props.update({f"periodicity_{k}": v for k, v in per.items()})
-            coord = limb_coordination(np.asarray(contacts), u.robot.feet)
-            props.update({f"contact_corr_{k}": v for k, v in coord.correlations.items()})
-            props["gait"] = coord.gait if props["upright_fraction"] >= 0.95 else "tumbling"  # feet say little then
-            stride = stride_period(np.asarray(contacts), u.dt)
-            if stride is not None:
-                props["stride_period"] = stride
+        metrics = episode_gait(record, env)
+        if metrics is not None:
+            props.update(_gait_props(metrics))
+            if props["upright_fraction"] < 0.95:  # the feet say little then
+                props["gait"] = "tumbling"
         profile = phase_binned(np.asarray(vel), np.mod(np.asarray(phase), 2 * np.pi))
-        return {"properties": props, "profile": {k: v.tolist() for k, v in profile.items()}}
+        return {"properties": props, "profile": {k: v.tolist() for k, v in profile.items()},
+                "version": GAIT_PROPERTIES_VERSION}
     finally:
         env.close()
 
@@ -255,8 +288,9 @@ def make_report(exp_dir: Path, steps: int = 1000) -> Path:
         cells = [f"{s[k]['mean']:.3g} ± {s[k]['std']:.2g}" if k in s else "–" for k in keys]
         gaits = ", ".join(sorted({p.get("gait", "–") for p in ps}))
         lines.append(f"| {v[1]:g} m/s {_label(v)} | {len(ps)} | " + " | ".join(cells) + f" | {gaits} |")
-    lines += ["", "–: not measurable — periodicity and limb coordination need an evaluation episode longer than "
-              "one SLIP period plus 20 control steps.", "",
+    lines += ["", "–: not measurable — periodicity needs an evaluation episode longer than one SLIP period plus "
+              f"20 control steps, the gait class one of {GAIT_MIN_STEPS} steps (its first {GAIT_WARMUP_STEPS} "
+              "are dropped).", "",
               "Per-seed values: `gait_properties.json`."]
     page = out / "README.md"
     page.write_text("\n".join(lines) + "\n")
