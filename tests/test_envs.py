@@ -355,3 +355,22 @@ def test_gait_lever_errors_are_named(tmp_path):
     path.write_text(yaml.safe_dump(card))
     with pytest.raises(RobotError, match="alternating_stances"):
         load_robot(path)
+
+
+def test_stance_bound_ends_the_episode_when_the_off_set_lands_in_stance():
+    """stance_bound: both feet down in the reference's stance (a hop) ends the episode, named."""
+    env = make_env("bolt", action="pd", epsilon=10.0, stance_bound=True)
+    free = make_env("bolt", action="pd", epsilon=10.0, clock="legs")  # same draws, no stance bound
+    u = env.unwrapped
+    for e in (env, free):
+        e.reset(seed=0)
+    for t in range(400):
+        _, _, terminated, _, info = env.step(np.zeros(6))
+        *_, free_terminated, _, _ = free.step(np.zeros(6))
+        if terminated:
+            break
+        off = 1.0 - info["carrying"]
+        assert not (u.reference.in_stance[u._step] and off @ info["contacts"] > 0)
+    assert terminated and not free_terminated and "stance_legs" in info["violated"]
+    assert u.reference.in_stance[u._step] and (1.0 - info["carrying"]) @ info["contacts"] > 0
+    env.close(), free.close()

@@ -28,7 +28,9 @@ as fields ``clock_cos``, ``clock_sin`` with the feet's permutation representatio
 SLIP cycles; ψ_f ∈ [3π/2, 2π) in the foot's own stance), so an equivariant policy can tell the
 legs' roles apart. ``stance_reward=w`` multiplies r_P by 1 − w·(share of the off set's feet on the
 ground), the off set being the one not carrying the current cycle's stance: the template's
-``n_stance_legs`` legs, alternating.
+``n_stance_legs`` legs, alternating. ``stance_bound=True`` makes it part of the bound instead: the
+episode ends (violated dimension ``stance_legs``) at a step of the reference's stance where a foot
+of the off set is on the ground.
 """
 from __future__ import annotations
 
@@ -65,6 +67,7 @@ class LocomotionConfig:
     apex_height: float = DEFAULT_APEX_HEIGHT
     clock: str = "none"
     stance_reward: float = 0.0
+    stance_bound: bool = False
 
 
 LEVERS = {"clock": ("none", "legs"), "action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
@@ -88,7 +91,7 @@ class LocomotionEnv(gym.Env):
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
-                 render_mode: str | None = None, sim: SimConfig | None = None):
+                 stance_bound: bool = False, render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -111,7 +114,7 @@ class LocomotionEnv(gym.Env):
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
-                                       float(stance_reward))
+                                       float(stance_reward), bool(stance_bound))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -132,7 +135,7 @@ class LocomotionEnv(gym.Env):
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
         self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0:
+        if clock != "none" or stance_reward > 0 or stance_bound:
             self._stance_set, self._set_swap = self._alternating_stances(rs)
             layout = self.symmetry.obs_layout
             if clock == "legs":
@@ -298,11 +301,15 @@ class LocomotionEnv(gym.Env):
         if self.config.stance_reward > 0:  # the off set's feet should stay off the ground
             off = 1.0 - self.carrying(self._step)
             r_P *= 1.0 - self.config.stance_reward * float(off @ contacts) / float(off.sum())
-        reward = float(r_P) if check.inside else 0.0
-        terminated = not check.inside
+        inside, violated = check.inside, check.violated
+        if self.config.stance_bound and self.reference.in_stance[self._step] \
+                and float((1.0 - self.carrying(self._step)) @ contacts) > 0:
+            inside, violated = False, (*violated, "stance_legs")
+        reward = float(r_P) if inside else 0.0
+        terminated = not inside
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
-                "reference_in_stance": self.reference.in_stance_at(self._step), "violated": check.violated,
+                "reference_in_stance": self.reference.in_stance_at(self._step), "violated": violated,
                 "reference_grf": self.reference.grf[self._step].copy(), "contacts": contacts, "foot_force_z": forces,
                 "torque": tau, "joint_velocity": qd, "power": float(np.sum(np.abs(tau * qd)))}
         if self._stance_set is not None:

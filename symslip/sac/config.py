@@ -37,6 +37,7 @@ class SACConfig:
     reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
     clock: str = "none"                   # "none" (paper) | "legs": per-foot stride phases of the alternating stances
     stance_reward: float = 0.0            # w: r_P × (1 − w·share of the off stance set's feet on the ground); 0: paper
+    stance_bound: bool = False            # True: an off-set foot on the ground in the reference's stance ends the episode
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
