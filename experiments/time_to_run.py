@@ -12,7 +12,7 @@ at a time, one per core: wall-clock figures then compare only within one invocat
 same command resumes unfinished runs and skips finished ones. Writes ``OUT/summary.json``,
 ``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
 length against wall-clock); per run ``eval.json`` (fresh evaluation episodes), ``gait.mp4`` (the
-longest of them) and ``summary.json``.
+longest of them), ``grf.png`` (its vertical ground reaction forces against the SLIP's) and ``summary.json``.
 """
 from __future__ import annotations
 
@@ -98,7 +98,8 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
     from symslip.analysis.report import gait_properties
 
     rows = eval_rows(run)
-    result = evaluate(run, episodes=final_eval_episodes, video=run / "gait.mp4", video_episode="longest")
+    result = evaluate(run, episodes=final_eval_episodes, video=run / "gait.mp4", video_episode="longest",
+                      grf=run / "grf.png")
     (run / "eval.json").write_text(json.dumps(result, indent=2) + "\n")  # what `symslip eval RUN --json` writes
     gait = gait_properties(run)  # one deterministic rollout: periodicity, limb coordination, profiles
     final = {k: result[k] for k in ("episode_length", "return", "forward_speed", "cost_of_transport", "seed",

@@ -449,6 +449,11 @@ def test_presets_and_bad_values_are_named():
     default = preset_config("default", seed=4)
     assert default.seed == 4 and default.action == "pd" and default.n_envs > 1 and default.symmetry == "equivariant"
     assert default.n_step == 3 and default.critic_norm == "layer"
+    assert (default.clock, default.stance_bound) == ("none", False)  # Bolt keeps the hop
+    solo = preset_config("default", robot="solo")
+    assert (solo.clock, solo.stance_bound) == ("legs", True) and solo.n_step == 3  # Solo trots
+    assert not preset_config("default", robot="solo", stance_bound=False).stance_bound  # fields win
+    assert preset_config("paper", robot="solo").clock == "none"
     assert set(PRESETS) >= {"paper", "default"}
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default'"):
         preset_config("fast")
