@@ -8,7 +8,7 @@ right by −δ; Solo: the diagonal pairs), δ ∈ ``--offsets``, and the policy 
 classifies the contacts after the first ``--settle`` steps:
 
     .venv/bin/python experiments/gait_diagnosis.py experiments/results/time_to_run_solo_0.96/default_layernorm/seed* \\
-        --out experiments/results/gait_diagnosis/solo_default.json
+        --out experiments/results/gaits/solo_default_perturbation.json
 
 Writes a JSON list (run, δ, mode, episode, length, gait class, alternation / pair correlations) and
 prints a table.
