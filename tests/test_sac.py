@@ -454,6 +454,7 @@ def test_presets_and_bad_values_are_named():
     assert (solo.clock, solo.stance_bound) == ("legs", True) and solo.n_step == 3  # Solo trots
     assert not preset_config("default", robot="solo", stance_bound=False).stance_bound  # fields win
     assert preset_config("paper", robot="solo").clock == "none"
+    assert not preset_config("default", robot="solo", bound="const").stance_bound  # no SLIP stance to keep
     assert set(PRESETS) >= {"paper", "default"}
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default'"):
         preset_config("fast")

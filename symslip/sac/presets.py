@@ -15,20 +15,21 @@ PRESETS: dict[str, dict] = {
         "eval_interval": 5_000,
     },
 }
-ROBOT_PRESETS: dict[str, dict[str, dict]] = {
-    # Solo trots with the gait clock and the stance bound (the card's diagonal pairs alternating);
-    # Bolt's one leg cannot carry the paper's SLIP stance (2.03x its force), so Bolt keeps the hop.
-    "default": {"solo": {"clock": "legs", "stance_bound": True}},
+ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
+    # Solo trots with the gait clock and the stance bound (the card's diagonal pairs alternating in
+    # the SLIP stances; without SLIP there is no stance to keep them to). Bolt's one leg cannot carry
+    # the paper's SLIP stance (2.03x its force), so Bolt keeps the hop.
+    "default": {("solo", "slip"): {"clock": "legs", "stance_bound": True}},
 }
-"""Fields a preset adds for one robot (card name) on top of ``PRESETS``; deviations from the paper."""
+"""Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
 DEFAULT_PRESET = "default"
 
 
 def preset_config(name: str = DEFAULT_PRESET, **fields) -> SACConfig:
-    """The SACConfig of preset ``name`` for ``fields["robot"]`` (default Bolt) with ``fields`` changed
-    on top (ValueError listing the presets)."""
+    """The SACConfig of preset ``name`` for ``fields["robot"]`` and ``fields["bound"]`` (default Bolt,
+    SLIP) with ``fields`` changed on top (ValueError listing the presets)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; valid presets: {', '.join(map(repr, PRESETS))}")
-    robot = fields.get("robot", SACConfig.robot)
-    return SACConfig.from_dict({**PRESETS[name], **ROBOT_PRESETS.get(name, {}).get(robot, {}), "preset": name,
+    key = (fields.get("robot", SACConfig.robot), fields.get("bound", SACConfig.bound))
+    return SACConfig.from_dict({**PRESETS[name], **ROBOT_PRESETS.get(name, {}).get(key, {}), "preset": name,
                                 **fields})
