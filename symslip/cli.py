@@ -132,13 +132,17 @@ def cmd_report(args) -> int:
 RUNNING_POLICY = (Path(__file__).resolve().parents[1]
                   / "experiments/results/time_to_run_bolt_1.05/default_layernorm/seed1/policy.pt")
 """A committed policy that runs: Bolt at 1.05 m/s, default preset, 215k steps / 16.5 min of training."""
+TROT_POLICY = (Path(__file__).resolve().parents[1]
+               / "experiments/results/gaits/solo_0.96/gait_sbound/seed1/policy.pt")
+"""A committed policy that trots: Solo at 0.96 m/s, default preset (gait clock, stance bound), 155k steps."""
 
 
 def cmd_demo(args) -> int:
     """The main job: symmetry of both robots, Bolt's SLIP reference, a short symmetric SAC run on
     Bolt, its best periodically evaluated policy against a random one on fresh starts, a reward-curve
     plot and a gait video; then a committed policy (``--policy``) trained longer that stays inside
-    its SLIP bound, with its video."""
+    its SLIP bound, with its video, and a committed Solo policy that trots (``--trot``), with its
+    video and ground reaction forces."""
     import logging
 
     import numpy as np
@@ -146,6 +150,7 @@ def cmd_demo(args) -> int:
 
     from symslip.analysis.curves import plot_curves
     from symslip.analysis.evaluate import evaluate, random_policy_lengths
+    from symslip.analysis.gait import describe_gait
     from symslip.sac import preset_config, train
     from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
     from symslip.sac.trainer import BEST_POLICY
@@ -190,6 +195,12 @@ def cmd_demo(args) -> int:
     print(f"  {ran['robot']}: {ran['episode_length']:.0f} steps inside the SLIP bound (of at most "
           f"{ran['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
           f"{ran['symmetry_error']:.1e}; gait video {ran['video']}")
+    if args.trot is not None and Path(args.trot).is_file():
+        print(f"\nthe paper's gait, a committed Solo policy of today's default preset: {args.trot}")
+        trot = evaluate(Path(args.trot), episodes=1, video=out / "trot.mp4", grf=out / "trot_grf.png")
+        (out / "trot_eval.json").write_text(json.dumps(trot, indent=2))
+        print(f"  {trot['robot']}: {trot['episode_length']:.0f} steps inside the SLIP bound, gait "
+              f"{describe_gait(trot['gait'])}; video {trot['video']}, forces {trot['grf']}")
     return 0
 
 
@@ -376,6 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--time-limit", type=float, default=120.0, help="training wall-clock cap [s]")
     d.add_argument("--policy", type=Path, default=RUNNING_POLICY,
                    help="a trained policy.pt evaluated (one episode, video) at the end (default: a committed Bolt one)")
+    d.add_argument("--trot", type=Path, default=TROT_POLICY,
+                   help="then a trotting policy.pt (one episode, video, GRF figure; default: a committed Solo one)")
     d.set_defaults(func=cmd_demo)
 
     t = sub.add_parser("train", help="train symmetric SAC; --resume DIR continues a killed run")
