@@ -70,8 +70,8 @@ class LocomotionConfig:
     stance_bound: bool = False
 
 
-LEVERS = {"clock": ("none", "legs"), "action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
-          "reference": ("paper", "feasible")}
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
+          "reference": ("paper", "feasible"), "clock": ("none", "legs")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
 
@@ -129,19 +129,16 @@ class LocomotionEnv(gym.Env):
         self.symmetry = rs.symmetry()
         extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
                  "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
+        self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
+        if clock != "none" or stance_reward > 0 or stance_bound:
+            self._stance_set, self._set_swap = self._alternating_stances(rs)
+        if clock == "legs":
+            extra += [Field("clock_cos", rs.parts.feet), Field("clock_sin", rs.parts.feet)]
         if extra:
             layout = self.symmetry.obs_layout
             layout = FieldLayout(layout.group, [*layout.fields, *extra], layout.name)
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
-        self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0 or stance_bound:
-            self._stance_set, self._set_swap = self._alternating_stances(rs)
-            layout = self.symmetry.obs_layout
-            if clock == "legs":
-                layout = FieldLayout(layout.group, [*layout.fields, Field("clock_cos", rs.parts.feet),
-                                                    Field("clock_sin", rs.parts.feet)], layout.name)
-            self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._lead = 0
         self.layout = self.symmetry.obs_layout
         self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
@@ -169,7 +166,8 @@ class LocomotionEnv(gym.Env):
         it swaps the sets (ValueError when the card names none or an element splits a set)."""
         robot = self.robot
         if robot.alternating_stances is None:
-            raise ValueError(f"the gait clock and stance reward need the robot card field alternating_stances "
+            raise ValueError(f"the gait levers (clock, stance_reward, stance_bound) need the robot card field "
+                             f"alternating_stances "
                              f"(two lists of n_stance_legs feet); {robot.card_path or robot.name} has none")
         member = np.array([0 if f in robot.alternating_stances[0] else 1 if f in robot.alternating_stances[1]
                            else -1 for f in robot.feet])
@@ -298,13 +296,14 @@ class LocomotionEnv(gym.Env):
         check = self.bound.check(s_G, self._step)
         qd = v[6:]
         r_P = max(0.0, 1.0 - np.linalg.norm(tau * qd) / self._power_norm) * max(0.0, 1.0 - np.linalg.norm(tau) / self._tau_norm)
-        if self.config.stance_reward > 0:  # the off set's feet should stay off the ground
-            off = 1.0 - self.carrying(self._step)
-            r_P *= 1.0 - self.config.stance_reward * float(off @ contacts) / float(off.sum())
         inside, violated = check.inside, check.violated
-        if self.config.stance_bound and self.reference.in_stance[self._step] \
-                and float((1.0 - self.carrying(self._step)) @ contacts) > 0:
-            inside, violated = False, (*violated, "stance_legs")
+        carrying = None if self._stance_set is None else self.carrying(self._step)
+        if carrying is not None:
+            off_down = float((1.0 - carrying) @ contacts)  # the off set's feet on the ground
+            if self.config.stance_reward > 0:
+                r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
+            if self.config.stance_bound and self.reference.in_stance[self._step] and off_down > 0:
+                inside, violated = False, (*violated, "stance_legs")
         reward = float(r_P) if inside else 0.0
         terminated = not inside
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
@@ -312,8 +311,8 @@ class LocomotionEnv(gym.Env):
                 "reference_in_stance": self.reference.in_stance_at(self._step), "violated": violated,
                 "reference_grf": self.reference.grf[self._step].copy(), "contacts": contacts, "foot_force_z": forces,
                 "torque": tau, "joint_velocity": qd, "power": float(np.sum(np.abs(tau * qd)))}
-        if self._stance_set is not None:
-            info["carrying"] = self.carrying(self._step)
+        if carrying is not None:
+            info["carrying"] = carrying
         return obs, reward, terminated, truncated, info
 
     def render(self):
