@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from symslip.analysis.evaluate import TEST_SEED, load_actor, policy_file
+from symslip.analysis.evaluate import TEST_SEED, load_actor, new_record, policy_file, record_step
 from symslip.analysis.gait import gait_metrics
 from symslip.sac.checkpoint import load_checkpoint
 from symslip.sac.config import SACConfig
@@ -51,17 +51,16 @@ def rollout(env, actor, seed: int, dq: np.ndarray, stochastic: bool, rng: np.ran
     q[7:] += dq
     u.sim.set_state(q, v)
     obs, _ = u._observe(q, v, u.sim.contacts(), u._step)
-    contacts, forces, ref, done = [], [], [], False
+    record, done = new_record(), False
     while not done:
         mean, log_std = actor(torch.as_tensor(obs))
         pre = mean + (log_std.exp() * torch.as_tensor(rng.standard_normal(mean.shape), dtype=mean.dtype)
                       if stochastic else 0.0)
         obs, _, terminated, truncated, info = env.step(torch.tanh(pre).numpy())
         done = terminated or truncated
-        contacts.append(info["contacts"])
-        forces.append(info["foot_force_z"])
-        ref.append(info["reference_grf"][1])
-    return {"contacts": np.asarray(contacts), "forces": np.asarray(forces), "ref": np.asarray(ref)}
+        record_step(record, obs, info)
+    return {"contacts": np.asarray(record["contacts"]), "forces": np.asarray(record["forces"]),
+            "ref": np.asarray(record["reference_fz"])}
 
 
 def diagnose(run: Path, offsets: list[float], episodes: int, settle: int) -> list[dict]:
