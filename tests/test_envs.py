@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import symslip.envs  # noqa: F401  (registers the envs)
 from symslip.analysis.evaluate import end_reason
 from symslip.envs import make_env
+from symslip.envs.locomotion import WIDE_START_NOISE
 from symslip.slip import NoGaitError
 
 SPEEDS = {"bolt": 1.05, "solo": 0.60}
@@ -124,10 +125,12 @@ def test_same_seed_same_rollout_and_independent_envs():
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
 GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5}
+WIDE = {**GAIT, "start": "wide"}
 
 
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
-                                           ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT)])
+                                           ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
+                                           ("bolt", WIDE), ("solo", WIDE)])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -245,6 +248,24 @@ def test_flight_starts_lie_in_flight_with_the_feet_clear():
         assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
         assert u.sim.contacts().sum() == 0
     assert len(starts) > 3
+    env.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_wide_starts_spread_the_posture_and_keep_the_feet_clear(robot):
+    env = make_env(robot, speed=SPEEDS[robot], start="wide")
+    u = env.unwrapped
+    offsets = []
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        q, _ = u.sim.get_state()
+        assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
+        assert u.sim.foot_clearance(q) > 0.0 and u.sim.contacts().sum() == 0
+        assert u.reference.phase[u._start_step] < np.pi
+        offsets.append(q[7:] - u.robot.nominal_posture)
+    offsets = np.abs(offsets)
+    assert offsets.max() <= WIDE_START_NOISE + 1e-12
+    assert np.median(offsets) > 0.3 * WIDE_START_NOISE  # far wider than the default 0.02 rad
     env.close()
 
 

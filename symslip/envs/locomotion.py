@@ -12,7 +12,10 @@ still clipped at the limits. Reward r = r_S · r_P with r_S ∈ {0, 1} survival 
 space-time bound and r_P = (1 − ‖τ∘q̇‖ / ‖τ_max∘q̇_max‖)(1 − ‖τ‖ / ‖τ_max‖) (each factor clipped
 at 0; τ the mean torque applied over the control step). Episodes start at the reference apex
 (``start="apex"``, paper) or at a uniformly drawn flight step of the first cycle where the
-nominal posture's feet clear the ground (``start="flight"``; the apex alone when none does).
+nominal posture's feet clear the ground (``start="flight"``; the apex alone when none does), or at
+such a step from a wide random posture (``start="wide"``: joint noise ≥ WIDE_START_NOISE, redrawn
+until the feet clear the ground), so that the policy meets touch-downs from the tucked swing-leg
+postures its own stride leaves behind, not only from the nominal posture.
 ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex 1.05 r0) by the member
 of the orbit family at the same speed whose stance force per leg is closest to what the legs'
 actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
@@ -59,6 +62,7 @@ class LocomotionConfig:
     substeps: int = 5
     max_episode_steps: int = 1000
     reset_noise: float = 0.02  # uniform joint-position noise [rad] and velocity noise [rad/s] / 10
+                               # (start "wide": WIDE_START_NOISE unless set higher)
     k_rel: float = 10.7
     action: str = "torque"
     observation: str = "paper"
@@ -70,9 +74,16 @@ class LocomotionConfig:
     stance_bound: bool = False
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight"),
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide"),
           "reference": ("paper", "feasible"), "clock": ("none", "legs")}
 """Valid values of the env's learning levers; the first is the paper's."""
+
+WIDE_START_NOISE = 0.5
+"""Start "wide": the joint-position noise [rad] (velocities: 10× that in rad/s) of its postures."""
+WIDE_START_DRAWS = 100
+"""Start "wide": postures drawn until every foot clears the ground, at most this many times."""
+WIDE_START_CLEARANCE = 0.005
+"""Start "wide": the least foot clearance [m] of a posture (PyBullet reports contacts a little above 0)."""
 
 
 def _check_lever(name: str, value: str) -> str:
@@ -158,7 +169,7 @@ class LocomotionEnv(gym.Env):
         cycle_steps = max(1, int(round(period / self.dt)))
         self._apex_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
         self._start_step = self._apex_step
-        self._start_steps = self._flight_starts(cycle_steps) if start == "flight" else np.array([self._apex_step])
+        self._start_steps = self._flight_starts(cycle_steps) if start != "apex" else np.array([self._apex_step])
         self._qd_scale = 1.0 / lim.velocity
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
@@ -235,15 +246,25 @@ class LocomotionEnv(gym.Env):
 
     # ------------------------------------------------------------------ gymnasium API
     def initial_state(self, rng: np.random.Generator, s_S: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Nominal posture (+ seeded joint noise) with the CoM at ``s_S`` (default: the reference's apex)."""
+        """Nominal posture (+ seeded joint noise) with the CoM at ``s_S`` (default: the reference's apex).
+
+        Start "wide": noise of at least WIDE_START_NOISE, the posture redrawn until every foot clears
+        the ground (the test is mirror-invariant, so the start distribution stays symmetric)."""
         robot, model = self.robot, self.model
         s_S = self.reference.state[self._start_step] if s_S is None else s_S
-        q = robot.neutral_q()
-        noise = self.config.reset_noise
-        q[7:] += rng.uniform(-noise, noise, robot.n_joints)
-        v = np.zeros(model.nv)
-        v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0
-        q = self._posed(q, s_S)
+        wide = self.config.start == "wide"
+        noise = max(self.config.reset_noise, WIDE_START_NOISE) if wide else self.config.reset_noise
+        for _ in range(WIDE_START_DRAWS if wide else 1):
+            q = robot.neutral_q()
+            q[7:] += rng.uniform(-noise, noise, robot.n_joints)
+            v = np.zeros(model.nv)
+            v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0
+            q = self._posed(q, s_S)
+            if not wide or self.sim.foot_clearance(q) > WIDE_START_CLEARANCE:
+                break
+        else:
+            raise RuntimeError(f"start 'wide': no posture of {WIDE_START_DRAWS} draws clears the ground "
+                               f"at reference step {self._start_step}")
         # Base velocity such that the CoM velocity equals the reference's (joint motion included).
         pin.computeCentroidalMomentum(model, self._data, q, v)
         v[:3] += s_S[3:] - self._data.hg.linear / self._mass
