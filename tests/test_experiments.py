@@ -49,6 +49,9 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     assert "curves_bolt_1.05.png" in text and (page.parent / "curves_bolt_1.05.png").is_file()
     assert (page.parent / "cost_of_transport.png").is_file()
     assert "with-SLIP, equivariant" in text and "without-SLIP, loss+augment" in text
+    assert "## The paper's claims, checked" in text and "| 0/1 |" in text  # 300 steps reach no 1000-step evaluation
+    rows = json.loads((page.parent / "trials.json").read_text())
+    assert {(r["bound"], r["symmetry"]) for r in rows} == {("slip", "equivariant"), ("const", "loss+augment")}
 
 
 def load_time_to_run():

@@ -37,6 +37,24 @@ def periodicity(signals: dict[str, np.ndarray], dt: float, period: float) -> dic
     return {name: autocorrelation(x, lag) for name, x in signals.items()}
 
 
+def own_periodicity(x: np.ndarray, dt: float, max_period: float = 1.0) -> tuple[float, float] | None:
+    """A signal's periodicity at its own period: the autocorrelation at the first lag after it first
+    turns negative where it comes within 10 % of its largest value there (the fundamental, not a
+    multiple of it), up to ``max_period`` [s], and that lag [s]; None when it never turns negative
+    there (no oscillation)."""
+    x = np.asarray(x, dtype=float)
+    lags = range(1, min(len(x) - 2, int(round(max_period / dt))) + 1)
+    ac = np.array([autocorrelation(x, lag) for lag in lags])
+    negative = np.flatnonzero(ac < 0.0)
+    if len(negative) == 0:
+        return None
+    after = ac[negative[0]:]
+    best = negative[0] + int(np.flatnonzero(after >= after.max() - 0.1 * abs(after.max()))[0])
+    while best + 1 < len(ac) and ac[best + 1] > ac[best]:  # climb to that peak's top
+        best += 1
+    return float(ac[best]), float((best + 1) * dt)
+
+
 # --------------------------------------------------------------------------------------------------
 # Gaits: one set of definitions and thresholds (DESIGN.md, "Gaits and their symmetry"), used by
 # ``symslip eval``, the report and the experiments. Contacts are T × n_feet arrays of 0/1 in the

@@ -15,8 +15,9 @@ import torch
 
 from symslip.analysis.curves import episode_rows
 from symslip.analysis.evaluate import episode_gait, load_actor, new_record, policy_file, record_step
-from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, across_seeds, cost_of_transport, periodicity,
-                                   phase_binned)
+from symslip.analysis.claims import check_claims
+from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, across_seeds, cost_of_transport, own_periodicity,
+                                   periodicity, phase_binned)
 from symslip.sac.checkpoint import load_checkpoint
 from symslip.sac.config import SACConfig
 from symslip.sac.trainer import EVAL_SEED, make_config_env
@@ -24,7 +25,7 @@ from symslip.sac.trainer import EVAL_SEED, make_config_env
 VARIANT_KEYS = ("robot", "speed", "bound", "symmetry")
 
 
-GAIT_PROPERTIES_VERSION = 2
+GAIT_PROPERTIES_VERSION = 3
 """Bumped when :func:`gait_properties` measures something new: caches of older versions are redone."""
 
 GAIT_SCALARS = ("stride_period", "alternation_fraction", "together_fraction", "single_support_fraction",
@@ -57,7 +58,9 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
     Returns scalar properties (episode length, forward speed, fraction of steps with no foot on the
     ground, cost of transport, CoM height and its std, std of the forward velocity, the fraction of
     steps with the base upright (its up axis within 60° of vertical), periodicity of CoM height and
-    forward velocity at the SLIP period when the episode lasts one period + 20 steps) and, when it
+    forward velocity at the SLIP period when the episode lasts one period + 20 steps, and of CoM
+    height at its own period, ``periodicity_own_z`` and ``com_height_period``, where it oscillates:
+    :func:`~symslip.analysis.gait.own_periodicity`) and, when it
     lasts :data:`~symslip.analysis.gait.GAIT_MIN_STEPS`, the gait measured by
     :func:`symslip.analysis.evaluate.episode_gait` after its first
     :data:`~symslip.analysis.gait.GAIT_WARMUP_STEPS` steps (:func:`_gait_props`: stride period,
@@ -107,6 +110,9 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         if n >= period / u.dt + 20:  # at least 20 samples overlap at a lag of one SLIP period
             per = periodicity({"z": com[1:, 2], "xdot": com[1:, 3]}, u.dt, period)
             props.update({f"periodicity_{k}": v for k, v in per.items()})
+        own = own_periodicity(com[1:, 2], u.dt) if n > 20 else None
+        if own is not None:  # the CoM height's periodicity at its own period (the constant bound sets none)
+            props["periodicity_own_z"], props["com_height_period"] = own
         metrics = episode_gait(record, env)
         if metrics is not None:
             props.update(_gait_props(metrics))
@@ -119,12 +125,27 @@ def gait_properties(run: Path, steps: int = 1000, seed: int = EVAL_SEED) -> dict
         env.close()
 
 
+STOP_LENGTH = 1000
+"""The target of the time-to-run figures: a mean deterministic evaluation of this many steps."""
+
+
+def eval_rows(run: Path) -> dict[str, np.ndarray]:
+    """A run's periodic deterministic evaluations (eval.csv: step, wall_s, length, ...); empty arrays without."""
+    path = Path(run) / "eval.csv"
+    if not path.is_file():
+        return {"step": np.zeros(0), "wall_s": np.zeros(0), "length": np.zeros(0)}
+    rows = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
+    return {k: np.atleast_1d(rows[k]).astype(float) for k in ("step", "wall_s", "length")} if rows.size else \
+        {"step": np.zeros(0), "wall_s": np.zeros(0), "length": np.zeros(0)}
+
+
 def _load_trials(exp_dir: Path) -> list[dict]:
     trials = []
     for cfg in sorted((exp_dir / "trials").glob("*/config.json")):
         run = cfg.parent
         config = json.loads(cfg.read_text())
-        trial = {"run": run, "config": config, "variant": tuple(config[k] for k in VARIANT_KEYS)}
+        trial = {"run": run, "config": config, "variant": tuple(config[k] for k in VARIANT_KEYS),
+                 "evals": eval_rows(run)}
         if (run / "metrics.csv").is_file():
             trial["episodes"] = episode_rows(run / "metrics.csv")
         if (run / "eval.json").is_file():
@@ -133,6 +154,25 @@ def _load_trials(exp_dir: Path) -> list[dict]:
             trial["error"] = (run / "error.txt").read_text().strip().splitlines()[-1]
         trials.append(trial)
     return trials
+
+
+def trial_summary(trial: dict, gait: dict | None, target: int = STOP_LENGTH) -> dict:
+    """One trial as :mod:`symslip.analysis.claims` reads it: steps and wall-clock to the first mean
+    evaluation of ``target`` steps (None: never), the training it had, its fresh-start evaluation
+    (eval.json) and its gait properties ``gait`` (:func:`gait_properties`; {} when not measured)."""
+    ev, config = trial["evals"], trial["config"]
+    hit = np.flatnonzero(ev["length"] >= target)
+    final = trial.get("eval", {})
+    gait = gait or {}
+    return {"robot": config["robot"], "speed": float(config["speed"]), "bound": config["bound"],
+            "symmetry": config["symmetry"], "seed": int(config["seed"]), "run": str(trial["run"]),
+            "steps_to": int(ev["step"][hit[0]]) if len(hit) else None,
+            "wall_to": float(ev["wall_s"][hit[0]]) if len(hit) else None,
+            "trained_steps": int(ev["step"][-1]) if len(ev["step"]) else None,
+            "trained_wall_s": float(ev["wall_s"][-1]) if len(ev["step"]) else None,
+            "best_eval_length": float(ev["length"].max()) if len(ev["length"]) else None,
+            "eval_length": final.get("episode_length"), "forward_speed": final.get("forward_speed", gait.get("forward_speed")),
+            "cost_of_transport": final.get("cost_of_transport", gait.get("cost_of_transport")), "gait": gait}
 
 
 def _on_grid(ep: dict, key: str, grid: np.ndarray, window: int = 10) -> np.ndarray:
@@ -145,13 +185,37 @@ def _on_grid(ep: dict, key: str, grid: np.ndarray, window: int = 10) -> np.ndarr
     return np.where(idx >= 0, vals[np.clip(idx, 0, None)], np.nan)
 
 
+def _held(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """y sampled at ``grid`` as the last value at or before each point (NaN before the first x)."""
+    if len(x) == 0:
+        return np.full(len(grid), np.nan)
+    idx = np.searchsorted(x, grid, side="right") - 1
+    return np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
+
+
 def _label(variant: tuple) -> str:
     robot, speed, bound, sym = variant
     return f"{'with' if bound == 'slip' else 'without'}-SLIP, {sym}"
 
 
+def _curves(trial: dict) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per Fig. 4 quantity: (env steps, wall-clock s, value). Training return: the running mean of
+    10 episodes at each episode's end, its wall-clock interpolated between the evaluations' (eval.csv)."""
+    ev, out = trial["evals"], {}
+    if len(ev["step"]):
+        out["eval length"] = (ev["step"], ev["wall_s"], ev["length"])
+    ep = trial.get("episodes")
+    if ep is not None and len(ep["step"]) and len(ev["step"]):
+        wall = np.interp(ep["step"], np.r_[0.0, ev["step"]], np.r_[0.0, ev["wall_s"]])
+        out["training return"] = (ep["step"], wall, _on_grid(ep, "return", ep["step"]))
+    return out
+
+
 def plot_curves_across_seeds(trials: list[dict], out: Path) -> list[Path]:
-    """Fig. 4: episode return and length, mean and min/max across seeds, per speed."""
+    """Fig. 4 per (robot, speed): training return (running mean of 10 episodes) and the deterministic
+    evaluation length, against env steps and against wall-clock; per variant the mean and the
+    min–max across its seeds. A seed that stopped (target reached or budget spent) holds its last
+    value from then on, so the mean is over the same seeds throughout."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -159,28 +223,42 @@ def plot_curves_across_seeds(trials: list[dict], out: Path) -> list[Path]:
 
     by_variant = defaultdict(list)
     for t in trials:
-        if "episodes" in t:
-            by_variant[t["variant"]].append(t["episodes"])
+        curves = _curves(t)
+        if curves:
+            by_variant[t["variant"]].append(curves)
     paths = []
     for robot, speed in sorted({v[:2] for v in by_variant}):
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-        for variant in sorted(v for v in by_variant if v[:2] == (robot, speed)):
+        fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
+        variants = sorted(v for v in by_variant if v[:2] == (robot, speed))
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for colour, variant in zip(colours * 3, variants):
             runs = by_variant[variant]
-            top = max(float(e["step"][-1]) for e in runs if len(e["step"]))
-            grid = np.linspace(0, top, 200)
-            for ax, key in zip(axes, ("return", "length")):
-                ys = np.array([_on_grid(e, key, grid) for e in runs])
-                line, = ax.plot(grid, np.nanmean(ys, 0), label=f"{_label(variant)} (n={len(runs)})")
-                ax.fill_between(grid, np.nanmin(ys, 0), np.nanmax(ys, 0), color=line.get_color(), alpha=0.2)
-        for ax, key in zip(axes, ("episode return", "episode length [steps]")):
-            ax.set_xlabel("env steps")
-            ax.set_ylabel(key)
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fig.suptitle(f"{robot} at {speed:g} m/s: mean and min/max across seeds")
+            for row, key in enumerate(("training return", "eval length")):
+                have = [r[key] for r in runs if key in r]
+                if not have:
+                    continue
+                for col in range(2):  # 0: env steps, 1: wall-clock [min]
+                    scale = 1.0 if col == 0 else 1 / 60
+                    top = max(float(c[col][-1]) for c in have) * scale
+                    grid = np.linspace(0.0, top, 300)
+                    ys = np.array([_held(c[col] * scale, c[2], grid) for c in have])
+                    ys = np.where(np.isnan(ys) & (grid > 0), np.nan, ys)
+                    held = np.array([np.where(grid > c[col][-1] * scale, c[2][-1], y) for c, y in zip(have, ys)])
+                    ax = axes[row, col]
+                    ax.plot(grid, np.nanmean(held, 0), color=colour,
+                            label=f"{_label(variant)} (n={len(have)})" if row == col == 0 else None)
+                    ax.fill_between(grid, np.nanmin(held, 0), np.nanmax(held, 0), color=colour, alpha=0.15)
+        for row, name in enumerate(("training return (10 episodes)", "deterministic eval length [steps]")):
+            for col, x in enumerate(("env steps", "wall-clock [min]")):
+                axes[row, col].set(xlabel=x, ylabel=name)
+                axes[row, col].grid(alpha=0.3)
+        for ax in axes[1]:
+            ax.axhline(STOP_LENGTH, color="grey", lw=0.6, ls=":")
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"{robot} at {speed:g} m/s: mean and min–max across seeds")
         fig.tight_layout()
         path = out / f"curves_{robot}_{speed:g}.png"
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -243,6 +321,55 @@ def plot_centroidal(profiles: dict, out: Path) -> Path:
     return path
 
 
+def _range(values: list[float], fmt) -> str:
+    """"median (min–max)" of ``values`` formatted by ``fmt``; "—" when empty."""
+    return "—" if not values else f"{fmt(float(np.median(values)))} ({fmt(min(values))}–{fmt(max(values))})"
+
+
+def _kilo(v: float) -> str:
+    return f"{v / 1e3:.0f}k"
+
+
+def _minutes(v: float) -> str:
+    return f"{v / 60:.1f}"
+
+
+def cell_table(rows: list[dict], target: int = STOP_LENGTH) -> list[str]:
+    """Markdown lines: per (robot, speed) and variant, the seeds that reached a ``target``-step mean
+    evaluation, env steps and wall-clock to it (median and range over those seeds), the longest
+    training, gait class per seed, mean CoT and forward speed on fresh starts."""
+    cells = defaultdict(list)
+    for r in rows:
+        cells[(r["robot"], r["speed"], r["bound"], r["symmetry"])].append(r)
+    lines = [f"## Time to a {target}-step evaluation, per cell", "",
+             f"| cell | variant | reached {target} | env steps to it | wall-clock to it [min] | longest training "
+             "| gait per seed | CoT | forward speed [m/s] |", "|---|---|---|---|---|---|---|---|---|"]
+    for key in sorted(cells):
+        rs = sorted(cells[key], key=lambda r: r["seed"])
+        hit = [r for r in rs if r["steps_to"] is not None]
+        cot = [r["cost_of_transport"] for r in rs if r["cost_of_transport"] is not None]
+        speed = [r["forward_speed"] for r in rs if r["forward_speed"] is not None]
+        trained = [r for r in rs if r["trained_steps"] is not None]
+        longest = "—"
+        if trained:
+            most = max(trained, key=lambda r: r["trained_steps"])
+            longest = f"{_kilo(most['trained_steps'])} / {_minutes(most['trained_wall_s'])} min"
+        gaits = ", ".join(f"{r['seed']}: {r['gait'].get('gait', '—')}" for r in rs)
+        lines.append(f"| {key[0]} {key[1]:g} | {_label(key)} | {len(hit)}/{len(rs)} "
+                     f"| {_range([r['steps_to'] for r in hit], _kilo)} "
+                     f"| {_range([r['wall_to'] for r in hit], _minutes)} | {longest} | {gaits} "
+                     f"| {f'{np.mean(cot):.2f}' if cot else '—'} | {f'{np.mean(speed):.2f}' if speed else '—'} |")
+    return lines
+
+
+def claims_table(claims: list[dict]) -> list[str]:
+    """Markdown lines: one row per claim of the paper, its verdict and the figures behind it."""
+    return ["## The paper's claims, checked", "",
+            "Thresholds and definitions: `symslip.analysis.claims` (medians count an unreached seed as never).", "",
+            "| claim | verdict | figures |", "|---|---|---|"] + \
+        [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims]
+
+
 def make_report(exp_dir: Path, steps: int = 1000) -> Path:
     """Write figures and ``report/README.md`` for an experiment folder; returns the page."""
     from tqdm import tqdm
@@ -254,13 +381,16 @@ def make_report(exp_dir: Path, steps: int = 1000) -> Path:
     out = exp_dir / "report"
     out.mkdir(exist_ok=True)
     figures = plot_curves_across_seeds(trials, out)
-    props, profiles = defaultdict(list), {}
+    props, profiles, rows = defaultdict(list), {}, []
     for t in tqdm(trials, desc="gait analysis"):
         if "error" in t:
             continue
         try:
             g = gait_properties(t["run"], steps=steps)
         except FileNotFoundError:
+            g = None
+        rows.append(trial_summary(t, g["properties"] if g else None))
+        if g is None:
             continue
         props[t["variant"]].append({**g["properties"], **{k: t["eval"][k] for k in ("return",) if "eval" in t}})
         if t["config"]["bound"] == "slip":
@@ -291,7 +421,11 @@ def make_report(exp_dir: Path, steps: int = 1000) -> Path:
     lines += ["", "–: not measurable — periodicity needs an evaluation episode longer than one SLIP period plus "
               f"20 control steps, the gait class one of {GAIT_MIN_STEPS} steps (its first {GAIT_WARMUP_STEPS} "
               "are dropped).", "",
-              "Per-seed values: `gait_properties.json`."]
+              "Per-seed values: `gait_properties.json`.", ""]
+    claims = check_claims(rows)
+    lines += cell_table(rows) + [""] + claims_table(claims)
+    (out / "trials.json").write_text(json.dumps(rows, indent=2, default=float))
+    (out / "claims.json").write_text(json.dumps(claims, indent=2))
     page = out / "README.md"
     page.write_text("\n".join(lines) + "\n")
     return page

@@ -1,0 +1,232 @@
+"""The paper's claims, each checked against an experiment grid's trials.
+
+A trial is summarised (by :func:`symslip.analysis.report.trial_summary`) as a dict with ``robot``,
+``speed``, ``bound`` ("slip" | "const"), ``symmetry``, ``seed``, ``steps_to`` / ``wall_to`` (env steps
+and seconds to the first mean deterministic evaluation of ``target`` steps, None when never),
+``best_eval_length`` (the longest mean evaluation during training), ``eval_length`` (mean episode
+length on fresh starts), ``cost_of_transport`` and ``gait`` (the
+properties of :func:`symslip.analysis.report.gait_properties`, with its class under ``"gait"``).
+
+Every check returns ``{"claim", "verdict", "evidence"}``, the verdict ``agrees``, ``disagrees`` or
+``not measurable`` (the evidence then says what is missing). The thresholds that turn the paper's
+words into numbers are the module constants below.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+CONSIDERABLY = 0.75
+""""Symmetry reduces the sample complexity considerably": the symmetric median steps to the target
+are at most this fraction of the non-symmetric median."""
+SIMILAR = 1.25
+""""Similar or better": a cost (steps to the target, cost of transport) at most this factor of the
+other's, and a survival measure (fresh-start episode length) at least 1 / this factor."""
+SPREAD_PROPERTIES = ("alternation_fraction", "flight_fraction", "double_support_fraction", "stride_period",
+                     "com_height", "com_height_std", "xdot_std", "periodicity_own_z", "forward_speed")
+"""Gait properties whose spread across seeds the last claim compares (limb coordination, CoM trajectory)."""
+EXPECTED_GAIT = {"bolt": "run", "solo": "trot"}
+
+SYMMETRIC = ("loss+augment", "equivariant")
+VERDICTS = ("agrees", "disagrees", "not measurable")
+
+
+def _cells(rows: list[dict]) -> dict[tuple, dict[tuple, list[dict]]]:
+    """(robot, speed) → (bound, symmetry) → the trials."""
+    cells: dict = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        cells[(r["robot"], r["speed"])][(r["bound"], r["symmetry"])].append(r)
+    return cells
+
+
+def _median_steps(trials: list[dict]) -> float:
+    """Median env steps to the target over the seeds, an unreached seed counting as infinite."""
+    return float(np.median([np.inf if t["steps_to"] is None else t["steps_to"] for t in trials]))
+
+
+def _reached(trials: list[dict]) -> str:
+    return f"{sum(t['steps_to'] is not None for t in trials)}/{len(trials)}"
+
+
+def _share(trials: list[dict]) -> float:
+    return sum(t["steps_to"] is not None for t in trials) / len(trials)
+
+
+def _k(steps: float) -> str:
+    return "never" if not np.isfinite(steps) else f"{steps / 1e3:.0f}k"
+
+
+def _mean(trials: list[dict], key: str) -> float:
+    vals = [v for t in trials if (v := (t["gait"].get(key) if key in t["gait"] else t.get(key))) is not None
+            and np.isfinite(v)]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def _cell_name(cell: tuple) -> str:
+    return f"{cell[0]} {cell[1]:g}"
+
+
+def _verdict(checks: list[bool], evidence: list[str], claim: str, missing: str) -> dict:
+    if not checks:
+        return {"claim": claim, "verdict": "not measurable", "evidence": missing}
+    return {"claim": claim, "verdict": "agrees" if all(checks) else "disagrees", "evidence": "; ".join(evidence)}
+
+
+def symmetry_survives_better(rows: list[dict]) -> dict:
+    """Exploiting symmetry gives higher and faster survival in every variant: per cell and bound,
+    each symmetric variant reaches the target in at least as many seeds as ``none``, and its median
+    steps to it are no more than ``none``'s; where neither reaches it in any seed, its mean best
+    evaluation length is at least ``none``'s."""
+    claim = "Exploiting symmetry gives higher and faster survival in every variant"
+    checks, evidence = [], []
+    for cell, variants in sorted(_cells(rows).items()):
+        for bound in ("slip", "const"):
+            base = variants.get((bound, "none"))
+            for sym in SYMMETRIC:
+                other = variants.get((bound, sym))
+                if not base or not other:
+                    continue
+                if _share(other) == _share(base) == 0:  # neither reached it: survival is the longest evaluation
+                    b_sym, b_none = _mean(other, "best_eval_length"), _mean(base, "best_eval_length")
+                    checks.append(bool(b_sym >= b_none))
+                    evidence.append(f"{_cell_name(cell)} {bound}: neither reached the target; mean best evaluation "
+                                    f"{sym} {b_sym:.0f} vs none {b_none:.0f} steps")
+                    continue
+                ok = _share(other) >= _share(base) and _median_steps(other) <= _median_steps(base)
+                checks.append(ok)
+                evidence.append(f"{_cell_name(cell)} {bound}: {sym} {_reached(other)} reached, median "
+                                f"{_k(_median_steps(other))} vs none {_reached(base)}, {_k(_median_steps(base))}")
+    return _verdict(checks, evidence, claim, "no cell has both `none` and a symmetric variant under one bound")
+
+
+def symmetry_cuts_bolt_samples(rows: list[dict]) -> dict:
+    """For Bolt, symmetry reduces the sample complexity considerably: per Bolt cell and bound, each
+    symmetric variant's median steps to the target ≤ CONSIDERABLY × ``none``'s (an unreached
+    ``none`` against a reached symmetric median agrees)."""
+    claim = "For Bolt, symmetry reduces the sample complexity considerably"
+    checks, evidence = [], []
+    for cell, variants in sorted(_cells(rows).items()):
+        if cell[0] != "bolt":
+            continue
+        for bound in ("slip", "const"):
+            base = variants.get((bound, "none"))
+            for sym in SYMMETRIC:
+                other = variants.get((bound, sym))
+                if not base or not other:
+                    continue
+                m_sym, m_none = _median_steps(other), _median_steps(base)
+                if not np.isfinite(m_sym) and not np.isfinite(m_none):
+                    evidence.append(f"{_cell_name(cell)} {bound}: neither {sym} nor none reached the target in half "
+                                    f"the seeds")
+                    continue
+                checks.append(bool(m_sym <= CONSIDERABLY * m_none))
+                ratio = m_sym / m_none if np.isfinite(m_none) and np.isfinite(m_sym) else None
+                evidence.append(f"{_cell_name(cell)} {bound}: {sym} median {_k(m_sym)} vs none {_k(m_none)}"
+                                + (f" (×{ratio:.2f})" if ratio is not None else ""))
+    return _verdict(checks, evidence, claim, "no Bolt cell where `none` or a symmetric variant reached the target "
+                    "in half its seeds" if evidence else "no Bolt cell with `none` and a symmetric variant")
+
+
+def without_slip_similar_or_better(rows: list[dict]) -> dict:
+    """Without SLIP, sample complexity, robustness and CoT are similar or better: per cell and
+    symmetry, the constant bound's median steps ≤ SIMILAR × the SLIP bound's, its fresh-start episode
+    length ≥ the SLIP's / SIMILAR, its mean CoT ≤ SIMILAR × the SLIP's."""
+    claim = "Without SLIP, sample complexity, robustness and CoT are similar or better"
+    checks, evidence = [], []
+    for cell, variants in sorted(_cells(rows).items()):
+        for sym in ("none", *SYMMETRIC):
+            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
+            if not slip or not const:
+                continue
+            ms, mc = _median_steps(slip), _median_steps(const)
+            ls, lc = _mean(slip, "eval_length"), _mean(const, "eval_length")
+            cs, cc = _mean(slip, "cost_of_transport"), _mean(const, "cost_of_transport")
+            ok = mc <= SIMILAR * ms and lc >= ls / SIMILAR and (not np.isfinite(cs) or cc <= SIMILAR * cs)
+            checks.append(bool(ok))
+            evidence.append(f"{_cell_name(cell)} {sym}: const/slip median steps {_k(mc)}/{_k(ms)}, fresh episode "
+                            f"length {lc:.0f}/{ls:.0f}, CoT {cc:.2f}/{cs:.2f}")
+    return _verdict(checks, evidence, claim, "no cell and symmetry with both bounds")
+
+
+def without_slip_unnatural(rows: list[dict]) -> dict:
+    """Without SLIP, gaits are unnatural (aperiodic, short rapid steps with nearly extended legs):
+    per cell and symmetry, the constant bound's CoM height periodicity at its own stride period is
+    lower, its stride period shorter and its mean CoM height (legs more extended) higher than the
+    SLIP bound's."""
+    claim = "Without SLIP, gaits are unnatural: aperiodic, short rapid steps with nearly extended legs"
+    checks, evidence = [], []
+    for cell, variants in sorted(_cells(rows).items()):
+        for sym in ("none", *SYMMETRIC):
+            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
+            if not slip or not const:
+                continue
+            vals = {k: (_mean(const, k), _mean(slip, k)) for k in ("periodicity_own_z", "stride_period", "com_height")}
+            if any(not np.isfinite(v) for pair in vals.values() for v in pair):
+                evidence.append(f"{_cell_name(cell)} {sym}: a rollout too short for the stride or periodicity")
+                continue
+            (pc, ps), (sc, ss), (hc, hs) = vals.values()
+            checks.append(bool(pc < ps and sc < ss and hc > hs))
+            evidence.append(f"{_cell_name(cell)} {sym}: const/slip periodicity {pc:.2f}/{ps:.2f}, stride "
+                            f"{sc:.3f}/{ss:.3f} s, CoM height {hc:.3f}/{hs:.3f} m")
+    return _verdict(checks, evidence, claim, "no cell and symmetry with both bounds and long enough rollouts"
+                    + (f" ({'; '.join(evidence)})" if evidence else ""))
+
+
+def slip_gaits_are_the_papers(rows: list[dict]) -> dict:
+    """With SLIP, Solo trots and Bolt runs: every SLIP-bound seed's gait class is EXPECTED_GAIT's."""
+    claim = "With SLIP, Solo trots and Bolt runs"
+    checks, evidence = [], []
+    for cell, variants in sorted(_cells(rows).items()):
+        for (bound, sym), trials in sorted(variants.items()):
+            if bound != "slip":
+                continue
+            classes = [t["gait"].get("gait") for t in trials]
+            measured = [c for c in classes if c is not None]
+            if not measured:
+                continue
+            want = EXPECTED_GAIT.get(cell[0])
+            checks.append(all(c == want for c in measured) and len(measured) == len(classes))
+            counts = ", ".join(f"{c} ×{measured.count(c)}" for c in sorted(set(measured)))
+            evidence.append(f"{_cell_name(cell)} {sym}: {counts}"
+                            + (f", {len(classes) - len(measured)} too short" if len(measured) < len(classes) else ""))
+    return _verdict(checks, evidence, claim, "no SLIP-bound trial has a rollout long enough for a gait class")
+
+
+def slip_spreads_less(rows: list[dict]) -> dict:
+    """With SLIP, gait properties vary less across seeds: per cell and symmetry with ≥ 2 measured
+    seeds under each bound, the std across seeds of each SPREAD_PROPERTIES property; agrees when the
+    SLIP bound's std is the smaller in more than half of the compared properties."""
+    claim = "With SLIP, gait properties (limb coordination, CoM trajectory) vary less across seeds"
+    smaller, compared, evidence = 0, 0, []
+    for cell, variants in sorted(_cells(rows).items()):
+        for sym in ("none", *SYMMETRIC):
+            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
+            if not slip or not const:
+                continue
+            parts = []
+            for key in SPREAD_PROPERTIES:
+                s = [t["gait"][key] for t in slip if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
+                c = [t["gait"][key] for t in const if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
+                if len(s) < 2 or len(c) < 2:
+                    continue
+                compared += 1
+                smaller += float(np.std(s)) < float(np.std(c))
+                parts.append(f"{key} {np.std(s):.3g}/{np.std(c):.3g}")
+            if parts:
+                evidence.append(f"{_cell_name(cell)} {sym} (std slip/const): " + ", ".join(parts))
+    if not compared:
+        return {"claim": claim, "verdict": "not measurable",
+                "evidence": "no cell and symmetry with 2 measured seeds under each bound"}
+    verdict = "agrees" if smaller > compared / 2 else "disagrees"
+    return {"claim": claim, "verdict": verdict,
+            "evidence": f"SLIP's spread smaller in {smaller} of {compared} properties; " + "; ".join(evidence)}
+
+
+CLAIMS = (symmetry_survives_better, symmetry_cuts_bolt_samples, without_slip_similar_or_better,
+          without_slip_unnatural, slip_gaits_are_the_papers, slip_spreads_less)
+
+
+def check_claims(rows: list[dict]) -> list[dict]:
+    """Every claim of the paper, checked on the trial summaries ``rows``."""
+    return [claim(rows) for claim in CLAIMS]

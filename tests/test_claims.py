@@ -1,0 +1,79 @@
+"""The paper's claims checked on synthetic trial summaries: each verdict follows the figures."""
+import numpy as np
+import pytest
+
+from symslip.analysis import claims as C
+from symslip.analysis.gait import own_periodicity
+
+
+def trial(robot="bolt", speed=1.05, bound="slip", symmetry="none", seed=0, steps_to=None, eval_length=500.0,
+          cot=1.0, best=100.0, **gait):
+    return {"robot": robot, "speed": speed, "bound": bound, "symmetry": symmetry, "seed": seed,
+            "steps_to": steps_to, "wall_to": None if steps_to is None else steps_to / 200, "eval_length": eval_length,
+            "best_eval_length": best, "cost_of_transport": cot, "forward_speed": speed, "gait": gait}
+
+
+def seeds(steps: list, **kw):
+    return [trial(seed=k, steps_to=s, **kw) for k, s in enumerate(steps)]
+
+
+def test_symmetry_claims_follow_reach_and_median_steps():
+    faster = seeds([100_000, 120_000, 150_000], symmetry="equivariant") + seeds([300_000, None, None])
+    out = C.symmetry_survives_better(faster)
+    assert out["verdict"] == "agrees" and "equivariant 3/3 reached, median 120k vs none 1/3, never" in out["evidence"]
+    assert C.symmetry_cuts_bolt_samples(faster)["verdict"] == "agrees"
+    slower = seeds([200_000, 210_000, None], symmetry="equivariant") + seeds([200_000, 220_000, 230_000])
+    assert C.symmetry_survives_better(slower)["verdict"] == "disagrees"
+    # 210k against 220k is faster, but not considerably (> 0.75 of none's median).
+    close = seeds([200_000, 210_000, 215_000], symmetry="loss+augment") + seeds([200_000, 220_000, 230_000])
+    assert C.symmetry_survives_better(close)["verdict"] == "agrees"
+    assert C.symmetry_cuts_bolt_samples(close)["verdict"] == "disagrees"
+    # Solo cells say nothing about Bolt's claim; a cell without `none` says nothing about either.
+    solo = [{**t, "robot": "solo"} for t in faster]
+    assert C.symmetry_cuts_bolt_samples(solo)["verdict"] == "not measurable"
+    assert C.symmetry_survives_better(seeds([1, 2], symmetry="equivariant"))["verdict"] == "not measurable"
+    # Where neither reaches the target, the longer best evaluation survives better.
+    never = seeds([None, None], symmetry="equivariant", best=200.0) + seeds([None, None], best=300.0)
+    out = C.symmetry_survives_better(never)
+    assert out["verdict"] == "disagrees" and "equivariant 200 vs none 300" in out["evidence"]
+
+
+def test_without_slip_claims_compare_the_bounds():
+    slip = seeds([100_000, 100_000], eval_length=1000.0, cot=1.0, periodicity_own_z=0.9, stride_period=0.4,
+                 com_height=0.30)
+    similar = seeds([110_000, 120_000], bound="const", eval_length=950.0, cot=1.1, periodicity_own_z=0.3,
+                    stride_period=0.2, com_height=0.34)
+    assert C.without_slip_similar_or_better(slip + similar)["verdict"] == "agrees"
+    assert C.without_slip_unnatural(slip + similar)["verdict"] == "agrees"
+    costly = [{**t, "cost_of_transport": 2.0} for t in similar]
+    assert C.without_slip_similar_or_better(slip + costly)["verdict"] == "disagrees"
+    natural = [{**t, "gait": {**t["gait"], "periodicity_own_z": 0.95}} for t in similar]
+    assert C.without_slip_unnatural(slip + natural)["verdict"] == "disagrees"
+    assert C.without_slip_unnatural(slip)["verdict"] == "not measurable"
+
+
+def test_gait_and_spread_claims():
+    runs = [trial(gait="run", seed=k) for k in range(3)] + [trial(robot="solo", speed=0.96, gait="trot")]
+    assert C.slip_gaits_are_the_papers(runs)["verdict"] == "agrees"
+    hop = runs + [trial(gait="hop", seed=3, symmetry="equivariant")]
+    out = C.slip_gaits_are_the_papers(hop)
+    assert out["verdict"] == "disagrees" and "bolt 1.05 equivariant: hop ×1" in out["evidence"]
+    assert C.slip_gaits_are_the_papers([trial()])["verdict"] == "not measurable"
+    rng = np.random.default_rng(0)
+    tight = [trial(seed=k, **{p: 1 + 0.01 * rng.normal() for p in C.SPREAD_PROPERTIES}) for k in range(4)]
+    loose = [trial(seed=k, bound="const", **{p: 1 + 0.5 * rng.normal() for p in C.SPREAD_PROPERTIES})
+             for k in range(4)]
+    assert C.slip_spreads_less(tight + loose)["verdict"] == "agrees"
+    flipped = [{**t, "bound": "const"} for t in tight] + [{**t, "bound": "slip"} for t in loose]
+    assert C.slip_spreads_less(flipped)["verdict"] == "disagrees"
+    assert [c["verdict"] in C.VERDICTS for c in C.check_claims(tight + loose)] == [True] * len(C.CLAIMS)
+
+
+@pytest.mark.parametrize("period", [0.2, 0.39])
+def test_own_periodicity_finds_the_period(period):
+    t = np.arange(800) * 0.005
+    value, lag = own_periodicity(np.sin(2 * np.pi * t / period) + 0.05 * np.cos(2 * np.pi * t / 0.07), 0.005)
+    assert value > 0.95 and abs(lag - period) <= 0.005
+    noise, _ = own_periodicity(np.random.default_rng(1).normal(size=800), 0.005)
+    assert noise < 0.3
+    assert own_periodicity(t, 0.005) is None  # a drift never turns negative: no oscillation
