@@ -126,11 +126,12 @@ LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
 GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5}
 WIDE = {**GAIT, "start": "wide"}
+STANCE = {**GAIT, "start": "stance"}
 
 
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
                                            ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
-                                           ("bolt", WIDE), ("solo", WIDE)])
+                                           ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE)])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -248,6 +249,35 @@ def test_flight_starts_lie_in_flight_with_the_feet_clear():
         assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
         assert u.sim.contacts().sum() == 0
     assert len(starts) > 3
+    env.close()
+
+
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_stance_starts_put_the_carrying_set_on_the_ground_standing_still(robot):
+    import pinocchio as pin
+
+    env = make_env(robot, speed=SPEEDS[robot], start="stance")
+    u = env.unwrapped
+    leads = set()
+    for seed in range(12):
+        obs, info = env.reset(seed=seed)
+        leads.add(u._lead)
+        assert u.reference.in_stance[u._start_step] and u.reference.cycle[u._start_step] == 0
+        assert np.allclose(info["com_state"], info["reference_state"], atol=1e-6)
+        carrying = u.carrying(u._start_step)
+        assert np.array_equal(u.sim.contacts(), carrying)  # exactly the carrying set touches the ground
+        q, v = u.sim.get_state()
+        data = u.model.createData()
+        pin.forwardKinematics(u.model, data, q, v)
+        pin.updateFramePlacements(u.model, data)
+        for f, frame in enumerate(u._feet):
+            if carrying[f]:
+                vel = pin.getFrameVelocity(u.model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
+                assert np.linalg.norm(vel) < 1e-6, f"stance foot {f} slides at {vel}"
+                # the SLIP leg's forward offset from the hip
+                hip = data.oMi[u._leg_tops[f]].translation
+                assert abs(data.oMf[frame].translation[0] - hip[0] - u._slip_foot(u._start_step)[0]) < 1e-3
+    assert leads == {0, 1}
     env.close()
 
 

@@ -74,7 +74,7 @@ class LocomotionConfig:
     stance_bound: bool = False
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide"),
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance"),
           "reference": ("paper", "feasible"), "clock": ("none", "legs")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
@@ -84,6 +84,8 @@ WIDE_START_DRAWS = 100
 """Start "wide": postures drawn until every foot clears the ground, at most this many times."""
 WIDE_START_CLEARANCE = 0.005
 """Start "wide": the least foot clearance [m] of a posture (PyBullet reports contacts a little above 0)."""
+STANCE_START_SWING = 1.0
+"""Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
 
 
 def _check_lever(name: str, value: str) -> str:
@@ -141,7 +143,7 @@ class LocomotionEnv(gym.Env):
         extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
                  "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
         self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0 or stance_bound:
+        if clock != "none" or stance_reward > 0 or stance_bound or start == "stance":
             self._stance_set, self._set_swap = self._alternating_stances(rs)
         if clock == "legs":
             extra += [Field("clock_cos", rs.parts.feet), Field("clock_sin", rs.parts.feet)]
@@ -169,7 +171,13 @@ class LocomotionEnv(gym.Env):
         cycle_steps = max(1, int(round(period / self.dt)))
         self._apex_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
         self._start_step = self._apex_step
-        self._start_steps = self._flight_starts(cycle_steps) if start != "apex" else np.array([self._apex_step])
+        self._start_steps = {"apex": lambda: np.array([self._apex_step]), "stance": self._stance_starts}.get(
+            start, lambda: self._flight_starts(cycle_steps))()
+        if start == "stance":
+            self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
+            chains = [self._leg_chain(f) for f in self._feet]
+            self._leg_dofs = [np.array([self.model.joints[j].idx_v for j in c]) for c in chains]
+            self._leg_tops = [c[0] for c in chains]
         self._qd_scale = 1.0 / lim.velocity
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +185,7 @@ class LocomotionEnv(gym.Env):
         it swaps the sets (ValueError when the card names none or an element splits a set)."""
         robot = self.robot
         if robot.alternating_stances is None:
-            raise ValueError(f"the gait levers (clock, stance_reward, stance_bound) need the robot card field "
+            raise ValueError(f"the gait levers (clock, stance_reward, stance_bound, start 'stance') need the robot card field "
                              f"alternating_stances "
                              f"(two lists of n_stance_legs feet); {robot.card_path or robot.name} has none")
         member = np.array([0 if f in robot.alternating_stances[0] else 1 if f in robot.alternating_stances[1]
@@ -207,6 +215,72 @@ class LocomotionEnv(gym.Env):
         steps = [k for k in range(cycle_steps) if self.reference.phase[k] < np.pi
                  and self.sim.foot_clearance(self._posed(self.robot.neutral_q(), self.reference.state[k])) > 0.0]
         return np.array(steps if steps else [self._apex_step])
+
+    def _stance_starts(self) -> np.ndarray:
+        """Stance steps of cycle 0 where the SLIP leg pushes (|F| > 5 % of m g): where start "stance" begins."""
+        ref = self.reference
+        force = np.linalg.norm(ref.grf, axis=1)
+        steps = np.flatnonzero((ref.cycle == 0) & ref.in_stance & (force > 0.05 * self.robot.mass * 9.81))
+        if len(steps) == 0:
+            raise ValueError("start 'stance': the reference's first cycle has no stance step with a leg force")
+        return steps
+
+    def _leg_chain(self, frame: int) -> list[int]:
+        """The joints between the base and a foot frame, from the hip down."""
+        return [j for j in self.model.supports[self.model.frames[frame].parent] if self.model.joints[j].idx_v >= 6]
+
+    def _slip_foot(self, step: int) -> np.ndarray:
+        """SLIP foot point minus CoM at a stance step, in the sagittal plane: along −F at the leg's
+        length r = r0 − |F| / k."""
+        fx, fz = self.reference.grf[step]
+        force = float(np.hypot(fx, fz))
+        r = self.reference.params.r0 - force / self.reference.params.k
+        return -r / force * np.array([fx, 0.0, fz])
+
+    def _stance_pose(self, q: np.ndarray, s_S: np.ndarray, offset: np.ndarray, stance: np.ndarray,
+                     iterations: int = 40) -> tuple[np.ndarray, float]:
+        """``q`` with the CoM at s_S[:3] and each ``stance`` foot on the ground, its hip's forward
+        position plus the SLIP leg vector ``offset`` ahead (its lateral position kept; damped least
+        squares on the stance legs' joints); returns it and the largest foot position error [m]."""
+        model, data = self.model, self._data
+        r = self.sim.config.foot_radius
+        err = np.inf
+        for _ in range(iterations):
+            q = self._posed(q, s_S)
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            err, dq = 0.0, np.zeros(model.nv)
+            for foot in np.flatnonzero(stance):
+                frame, dofs = self._feet[foot], self._leg_dofs[foot]
+                top = data.oMi[self._leg_tops[foot]].translation  # the leg's first joint: its hip
+                foot = data.oMf[frame].translation
+                e = np.array([top[0] + offset[0], foot[1], r]) - foot  # sagittal: legs without abduction reach it
+                err = max(err, float(np.linalg.norm(e)))
+                J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, dofs]
+                dq[dofs] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), e)
+            if err < 1e-5:
+                break
+            q = pin.integrate(model, q, dq)
+        return self._posed(q, s_S), err
+
+    def _stance_velocity(self, q: np.ndarray, v: np.ndarray, s_S: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """``v`` with the base's linear velocity and the stance legs' joint velocities such that the
+        CoM moves at s_S[3:] and the stance feet stand still (no base rotation)."""
+        model, data = self.model, self._data
+        v = v.copy()
+        v[3:6] = 0.0
+        pin.computeJointJacobians(model, data, q)
+        jac = {f: pin.getFrameJacobian(model, data, self._feet[f], pin.LOCAL_WORLD_ALIGNED)[:3]
+               for f in np.flatnonzero(stance)}
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        for _ in range(10):
+            pin.computeCentroidalMomentum(model, data, q, v)
+            v[:3] += R.T @ (s_S[3:] - data.hg.linear / self._mass)
+            for f, J in jac.items():
+                dofs = self._leg_dofs[f]
+                rest = J @ v - J[:, dofs] @ v[dofs]
+                v[dofs] = np.linalg.lstsq(J[:, dofs], -rest, rcond=None)[0]
+        return v
 
     def _posed(self, q: np.ndarray, s_S: np.ndarray) -> np.ndarray:
         """``q`` with the base translated so that the CoM sits at s_S[:3]."""
@@ -245,13 +319,18 @@ class LocomotionEnv(gym.Env):
         return obs.astype(np.float32), s_G
 
     # ------------------------------------------------------------------ gymnasium API
-    def initial_state(self, rng: np.random.Generator, s_S: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Nominal posture (+ seeded joint noise) with the CoM at ``s_S`` (default: the reference's apex).
+    def initial_state(self, rng: np.random.Generator, s_S: np.ndarray | None = None, R: np.ndarray | None = None,
+                      lead: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Nominal posture (+ seeded joint noise) with the CoM at ``s_S`` (default: the reference's
+        state at the start step; ``R``: the reflection that maps the reference's state to ``s_S``).
 
         Start "wide": noise of at least WIDE_START_NOISE, the posture redrawn until every foot clears
-        the ground (the test is mirror-invariant, so the start distribution stays symmetric)."""
+        the ground (the test is mirror-invariant, so the start distribution stays symmetric).
+        Start "stance": see :meth:`_stance_state` (``lead``: the leading side, default the env's)."""
         robot, model = self.robot, self.model
         s_S = self.reference.state[self._start_step] if s_S is None else s_S
+        if self.config.start == "stance":
+            return self._stance_state(rng, s_S, np.eye(3) if R is None else R, self._lead if lead is None else lead)
         wide = self.config.start == "wide"
         noise = max(self.config.reset_noise, WIDE_START_NOISE) if wide else self.config.reset_noise
         for _ in range(WIDE_START_DRAWS if wide else 1):
@@ -270,6 +349,31 @@ class LocomotionEnv(gym.Env):
         v[:3] += s_S[3:] - self._data.hg.linear / self._mass
         return q, v
 
+    def _stance_state(self, rng: np.random.Generator, s_S: np.ndarray, R: np.ndarray, lead: int):
+        """A mid-stride start: the CoM on the reference at a stance step, the feet of the set that
+        carries it (leading side ``lead``) on the ground where the SLIP leg puts its foot (relative
+        to each foot's hip) and standing still; the other legs in a random swing posture (joint
+        noise STANCE_START_SWING, redrawn until they clear the ground)."""
+        robot, model, data = self.robot, self.model, self._data
+        stance = ((self.reference.cycle[self._start_step] + lead) % 2) == self._stance_set
+        swing = np.zeros(robot.n_joints, dtype=bool)
+        for f in np.flatnonzero(~stance):
+            swing[self._leg_dofs[f] - 6] = True
+        offset = R @ self._slip_foot(self._start_step)
+        noise = self.config.reset_noise
+        for _ in range(WIDE_START_DRAWS):
+            q = robot.neutral_q()
+            q[7:] += np.where(swing, rng.uniform(-STANCE_START_SWING, STANCE_START_SWING, robot.n_joints), 0.0)
+            v = np.zeros(model.nv)
+            v[6:] = np.where(swing, rng.uniform(-noise, noise, robot.n_joints) * 10.0, 0.0)
+            q, err = self._stance_pose(q, s_S, offset, stance)
+            pin.framesForwardKinematics(model, data, q)
+            clear = min(data.oMf[self._feet[f]].translation[2] for f in np.flatnonzero(~stance))
+            if err < 1e-3 and clear - self.sim.config.foot_radius > WIDE_START_CLEARANCE:
+                return q, self._stance_velocity(q, v, s_S, stance)
+        raise RuntimeError(f"start 'stance': no posture of {WIDE_START_DRAWS} draws puts the stance feet on the "
+                           f"ground and the others clear of it at reference step {self._start_step}")
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start at the reference apex. ``options={"mirror": g}`` starts in the exact mirror image of
         the start that ``reset(seed=seed)`` gives in the env whose speed is this one's mirrored
@@ -278,8 +382,9 @@ class LocomotionEnv(gym.Env):
         g = (options or {}).get("mirror")
         if len(self._start_steps) > 1:
             self._start_step = int(self._start_steps[self.np_random.integers(len(self._start_steps))])
+        lead = 0
         if self._stance_set is not None:  # the leading side, mirrored with the start
-            self._lead = int(self.np_random.integers(2))
+            lead = self._lead = int(self.np_random.integers(2))
             if g is not None and self._set_swap[self._group.index(g)]:
                 self._lead = 1 - self._lead
         if g is None:
@@ -288,7 +393,7 @@ class LocomotionEnv(gym.Env):
             k = self._group.index(g)
             R = self._group.base_matrix(k)
             R6 = np.kron(np.eye(2), R)
-            q, v = self.initial_state(self.np_random, R6 @ self.reference.state[self._start_step])
+            q, v = self.initial_state(self.np_random, R6 @ self.reference.state[self._start_step], R, lead)
             q, v = mirror_state(self.model, R, *self._group.joint_map(k, self.robot.n_joints), q, v)
         self.sim.set_state(q, v)
         self._step = self._start_step
