@@ -15,7 +15,10 @@ at 0; τ the mean torque applied over the control step). Episodes start at the r
 nominal posture's feet clear the ground (``start="flight"``; the apex alone when none does), or at
 such a step from a wide random posture (``start="wide"``: joint noise ≥ WIDE_START_NOISE, redrawn
 until the feet clear the ground), so that the policy meets touch-downs from the tucked swing-leg
-postures its own stride leaves behind, not only from the nominal posture.
+postures its own stride leaves behind, not only from the nominal posture; or mid-stride
+(``start="stance"``, a gait lever: needs the card's ``alternating_stances``): at a stance step of
+cycle 0 with the carrying set's feet on the ground where the SLIP leg puts its foot and the other
+legs in a random swing posture (:meth:`LocomotionEnv._stance_state`).
 ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex 1.05 r0) by the member
 of the orbit family at the same speed whose stance force per leg is closest to what the legs'
 actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
