@@ -220,10 +220,14 @@ class LocomotionEnv(gym.Env):
         return np.array(steps if steps else [self._apex_step])
 
     def _stance_starts(self) -> np.ndarray:
-        """Stance steps of cycle 0 where the SLIP leg pushes (|F| > 5 % of m g): where start "stance" begins."""
+        """Where start "stance" begins: the steps of cycle 0's compression where the SLIP leg pushes
+        with 5–50 % of its peak force. (Later, deeper in the stance, the CoM on the reference leaves a
+        leg too compressed to push what the reference asks: no policy could recover.)"""
         ref = self.reference
-        force = np.linalg.norm(ref.grf, axis=1)
-        steps = np.flatnonzero((ref.cycle == 0) & ref.in_stance & (force > 0.05 * self.robot.mass * 9.81))
+        force = np.linalg.norm(ref.grf, axis=1) * ((ref.cycle == 0) & ref.in_stance)
+        peak = int(np.argmax(force))
+        steps = np.flatnonzero((force > 0.05 * force[peak]) & (force < 0.5 * force[peak]))
+        steps = steps[steps < peak]
         if len(steps) == 0:
             raise ValueError("start 'stance': the reference's first cycle has no stance step with a leg force")
         return steps
