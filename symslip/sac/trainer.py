@@ -124,7 +124,9 @@ class Trainer:
     writing to ``run_dir``.
 
     The env must expose ``env.unwrapped.symmetry`` (a :class:`symslip.Symmetry`) and act in [−1, 1]^n.
-    ``resume=True`` continues from the run folder's latest checkpoint.
+    ``resume=True`` continues from the run folder's latest checkpoint. After :meth:`run`, ``stop_reason``
+    says why it stopped: ``"steps"`` (``total_steps``), ``"reached"`` (``stop_eval_length``) or
+    ``"budget"`` (``time_limit_s``, counting the time of the resumed run's earlier sessions).
     """
 
     def __init__(self, config: SACConfig, run_dir: Path, env_fn: EnvFactory | None = None,
@@ -184,6 +186,7 @@ class Trainer:
         self.step = self.episode = self.updates = self.checkpoint_step = 0
         self.update_credit = self.elapsed = 0.0
         self.last_stats: dict[str, float] = {}
+        self.stop_reason: str | None = None  # set by run()
         self.checkpoint_path: Path | None = None
         self.best_eval_length = -math.inf  # of the periodic evaluation; its policy is RUN/best_policy.pt
 
@@ -331,7 +334,7 @@ class Trainer:
             if self.checkpoint_path is None:
                 self._save()
             self._restart()
-            eps_now = None
+            eps_now, stop = None, "steps"
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
                 if eps is not None and eps != eps_now:  # constant once the curriculum has ended
@@ -362,8 +365,10 @@ class Trainer:
                     row = self._evaluate(t0)
                     bar.set_postfix(eval_len=row["length"], refresh=False)
                     if cfg.stop_eval_length and row["length"] >= cfg.stop_eval_length:
+                        stop = "reached"
                         break
                 if cfg.time_limit_s and self.elapsed + time.perf_counter() - t0 >= cfg.time_limit_s:
+                    stop = "budget"
                     break
                 if self.step - self.checkpoint_step >= cfg.checkpoint_interval:
                     t0 = self._checkpoint(t0)
@@ -371,6 +376,7 @@ class Trainer:
                     callback(self.step)
             self._pay_updates()
             self.elapsed += time.perf_counter() - t0
+            self.stop_reason = stop
             self._finish()
         finally:
             bar.close()
