@@ -2,22 +2,38 @@
 
 Grid: bound {slip, const} × symmetry {none, loss+augment, equivariant} × speeds × seeds. Every
 trial trains into ``OUT/trials/<name>/``, an ordinary ``symslip train`` folder (so ``symslip eval``
-works on it), then evaluates the final policy into ``eval.json``. Re-running the same command
-resumes: finished trials are skipped, interrupted or crashed ones continue from their last
-checkpoint. Crashed trials are listed at the end, with their error, not silently dropped.
+works on it), until its env-step cap (``--steps``), its training wall-clock budget (``--budget-s``)
+or a periodic deterministic evaluation of mean length ``--stop-eval-length``, whichever comes
+first; ``trial.json`` records which (``ended``: steps / budget / reached) and where it ran, then the
+final policy is evaluated into ``eval.json``. Re-running the same command resumes: finished trials
+(``eval.json``) are skipped, trained ones only evaluated, interrupted or crashed ones continue from
+their last checkpoint with the training time already spent counted against the budget (the time
+of the steps after that checkpoint, which are trained again, is not counted twice). Crashed trials
+are listed at the end, with their error, not silently dropped.
 """
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import math
 import os
+import shlex
+import socket
+import sys
 import time
 import traceback
+from collections import Counter
 from itertools import product
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    from symslip.sac import SACConfig
 
 BOUNDS = ("slip", "const")
 SYMMETRIES = ("none", "loss+augment", "equivariant")
+TRIAL_RECORD = "trial.json"
 
 
 def trial_name(robot: str, speed: float, bound: str, symmetry: str, seed: int) -> str:
@@ -29,36 +45,65 @@ def grid(robot: str, speeds, bounds=BOUNDS, symmetries=SYMMETRIES, seeds=range(5
             for v, b, s, k in product(speeds, bounds, symmetries, seeds)]
 
 
-def run_trial(spec: dict) -> dict:
-    """Train (or resume) one trial and evaluate it; returns the evaluation metrics."""
+def trial_config(spec: dict) -> SACConfig:
+    """The SACConfig of a trial spec: its preset with the trial's fields and the grid's overrides."""
+    from symslip.sac import preset_config
+
+    overrides = dict(spec["overrides"])
+    return preset_config(overrides.pop("preset", "default"), **spec["trial"], **overrides)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def run_trial(spec: dict, node_id: str | None = None) -> dict:
+    """Train (or resume) one trial, record how it ended in ``trial.json``, evaluate it into
+    ``eval.json``; returns the evaluation metrics. ``node_id``: the Ray node it runs on (recorded)."""
     import torch
 
     from symslip.analysis.evaluate import evaluate
-    from symslip.sac import preset_config, train
     from symslip.sac.checkpoint import latest_checkpoint
+    from symslip.sac.trainer import Trainer
 
     torch.set_num_threads(1)
     run_dir = Path(spec["out"]) / "trials" / trial_name(**spec["trial"])
     done = run_dir / "eval.json"
     if done.is_file():
         return json.loads(done.read_text())
-    overrides = dict(spec["overrides"])
-    config = preset_config(overrides.pop("preset", "default"), **spec["trial"], **overrides)
-    resume = latest_checkpoint(run_dir) is not None
-    train(config, run_dir, resume=resume, progress=False)
+    if not (run_dir / TRIAL_RECORD).is_file():  # not trained to its end yet
+        config = trial_config(spec)
+        resume = latest_checkpoint(run_dir) is not None
+        trainer = Trainer(config, run_dir, resume=resume)
+        start = trainer.step
+        trainer.run(progress=False)
+        evals = [row["length"] for row in _eval_rows(run_dir)]
+        _write_json(run_dir / TRIAL_RECORD, {
+            "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
+            "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
+            "stop_eval_length": config.stop_eval_length, "last_eval_length": evals[-1] if evals else None,
+            "best_eval_length": max(evals, default=None), "resumed_from_step": start if resume else None,
+            "node_id": node_id, "hostname": socket.gethostname(), "pid": os.getpid()})
     metrics = evaluate(run_dir, episodes=spec["eval_episodes"])
-    tmp = done.with_suffix(".tmp")
-    tmp.write_text(json.dumps(metrics, indent=2))
-    os.replace(tmp, done)
+    _write_json(done, metrics)
+    (run_dir / "error.txt").unlink(missing_ok=True)  # an earlier session's crash, now resumed past
     return metrics
 
 
+def _eval_rows(run_dir: Path) -> list[dict]:
+    with open(run_dir / "eval.csv") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
 def _tune_trainable(config: dict):
+    import ray
     from ray import tune
 
     spec = config["spec"]
     try:
-        tune.report(run_trial(spec))
+        tune.report(run_trial(spec, node_id=ray.get_runtime_context().get_node_id()))
     except Exception:
         err = Path(spec["out"]) / "trials" / trial_name(**spec["trial"]) / "error.txt"
         err.parent.mkdir(parents=True, exist_ok=True)
@@ -67,21 +112,28 @@ def _tune_trainable(config: dict):
 
 
 def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None = None, cpus: int | None = None,
-             eval_episodes: int = 3, max_failures: int = 1) -> dict:
-    """Run all trials through Ray Tune; returns {"completed": [...], "failed": {name: error}}."""
+             eval_episodes: int = 3, max_failures: int = 1, command: str | None = None) -> dict:
+    """Run all trials through Ray Tune; returns {"completed": [...], "failed": {name: error},
+    "ended": {name: steps|budget|reached}, "wall_time_s": ...}. ``command`` (the command line) is
+    appended to OUT/grid.json's ``commands``. A bad override raises ValueError before Ray starts."""
+    out = Path(out).resolve()
+    specs = [{"trial": t, "overrides": overrides, "out": str(out), "eval_episodes": eval_episodes} for t in trials]
+    for spec in specs:
+        trial_config(spec)
     import ray
     from ray import tune
 
-    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "grid.json").write_text(json.dumps({"trials": trials, "overrides": overrides}, indent=2))
+    record = out / "grid.json"
+    commands = json.loads(record.read_text()).get("commands", []) if record.is_file() else []
+    commands.append({"command": command, "cwd": os.getcwd(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+    _write_json(record, {"commands": commands, "trials": trials, "overrides": overrides})
+    started = time.time()
     if address:
         ray.init(address=address, ignore_reinit_error=True)
     else:
         ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, ignore_reinit_error=True,
                  log_to_driver=False)
-    specs = [{"trial": t, "overrides": overrides, "out": str(out), "eval_episodes": eval_episodes} for t in trials]
-    started = time.time()
     tuner = tune.Tuner(
         tune.with_resources(_tune_trainable, {"cpu": 1}),
         param_space={"spec": tune.grid_search(specs)},
@@ -90,41 +142,86 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
                                   failure_config=tune.FailureConfig(max_failures=max_failures)),
     )
     results = tuner.fit()
-    completed, failed = [], {}
+    ray.shutdown()
+    completed, failed, ended = [], {}, {}
     for res in results:
         name = trial_name(**res.config["spec"]["trial"])
         if res.error is not None:
             failed[name] = str(res.error).splitlines()[-1] if str(res.error) else repr(res.error)
         else:
             completed.append(name)
-    summary = {"completed": sorted(completed), "failed": failed, "wall_time_s": time.time() - started}
+            ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]
+    summary = {"completed": sorted(completed), "failed": failed, "ended": dict(sorted(ended.items())),
+               "wall_time_s": time.time() - started}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    ray.shutdown()
     return summary
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        """One line, no usage block."""
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _number(kind: type, low: float, strict: bool):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
+                                             f"got {text!r}") from None
+        if not math.isfinite(value) or value < low or (strict and value == low):
+            raise argparse.ArgumentTypeError(f"must be {'>' if strict else '>='} {low:g}, got {text}")
+        return value
+    return parse
+
+
 def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=f"The paper's grid for {robot}: bound × symmetry × speed × seed.")
+    ap = _Parser(description=f"The paper's grid for {robot}: bound × symmetry × speed × seed.")
     ap.add_argument("--out", type=Path, default=Path(f"runs/experiments/{robot}"))
-    ap.add_argument("--steps", type=int, default=1_000_000, help="training budget per trial (env steps)")
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--steps", type=_number(int, 0, True), default=1_000_000,
+                    help="env-step cap per trial (default 1e6)")
+    ap.add_argument("--budget-s", type=_number(float, 0, True), default=None,
+                    help="training wall-clock per trial, in seconds (default: none); an interrupted trial "
+                         "resumes with the time it had spent counted")
+    ap.add_argument("--stop-eval-length", type=_number(int, 0, False), default=1000,
+                    help="stop a trial at a periodic deterministic evaluation of this mean episode length "
+                         "(default 1000; 0: never)")
+    ap.add_argument("--eval-interval", type=_number(int, 0, False), default=5000,
+                    help="env steps between those evaluations (default 5000; 0: none)")
+    ap.add_argument("--seeds", type=_number(int, 0, True), default=5)
     ap.add_argument("--speeds", type=float, nargs="+", default=list(speeds))
     ap.add_argument("--bounds", nargs="+", default=list(BOUNDS), choices=BOUNDS)
     ap.add_argument("--symmetries", nargs="+", default=list(SYMMETRIES))
-    ap.add_argument("--warmup-steps", type=int, default=None)
+    ap.add_argument("--warmup-steps", type=_number(int, 0, False), default=None)
     ap.add_argument("--preset", default="default", help="configuration every trial starts from: default or paper")
-    ap.add_argument("--eval-episodes", type=int, default=3)
-    ap.add_argument("--address", default=None, help="address of an existing Ray cluster (default: run locally)")
-    ap.add_argument("--cpus", type=int, default=None, help="local CPUs for parallel trials (default: all)")
+    ap.add_argument("--eval-episodes", type=_number(int, 0, True), default=3,
+                    help="episodes of each trial's final evaluation (eval.json)")
+    ap.add_argument("--address", default=None,
+                    help="address of an existing Ray cluster (default: run locally)")
+    ap.add_argument("--cpus", type=_number(int, 0, True), default=None,
+                    help="local CPUs for parallel trials (default: all)")
     args = ap.parse_args(argv)
-    overrides = {"total_steps": args.steps, "preset": args.preset}
+    if args.stop_eval_length and not args.eval_interval:
+        ap.error(f"--stop-eval-length {args.stop_eval_length} needs evaluations: give --eval-interval > 0 "
+                 f"(or --stop-eval-length 0)")
+    overrides = {"total_steps": args.steps, "preset": args.preset, "time_limit_s": args.budget_s or 0.0,
+                 "stop_eval_length": args.stop_eval_length, "eval_interval": args.eval_interval}
     if args.warmup_steps is not None:
         overrides["warmup_steps"] = args.warmup_steps
     trials = grid(robot, args.speeds, args.bounds, args.symmetries, range(args.seeds))
-    print(f"{len(trials)} trials of {args.steps} steps -> {args.out}")
-    summary = run_grid(trials, args.out, overrides, address=args.address, cpus=args.cpus,
-                       eval_episodes=args.eval_episodes)
-    print(f"completed {len(summary['completed'])}/{len(trials)} trials in {summary['wall_time_s']:.0f} s")
+    budget = f", at most {args.budget_s:g} s of training" if args.budget_s else ""
+    stop = f", stop at evaluation length {args.stop_eval_length}" if args.stop_eval_length else ""
+    print(f"{len(trials)} trials of at most {args.steps} steps{budget}{stop} -> {args.out}")
+    command = shlex.join([sys.argv[0], *(sys.argv[1:] if argv is None else argv)])
+    try:
+        summary = run_grid(trials, args.out, overrides, address=args.address, cpus=args.cpus,
+                           eval_episodes=args.eval_episodes, command=command)
+    except ValueError as exc:
+        ap.error(str(exc).splitlines()[0])
+    ended = Counter(summary["ended"].values())
+    print(f"completed {len(summary['completed'])}/{len(trials)} trials in {summary['wall_time_s']:.0f} s "
+          f"(ended: {', '.join(f'{why} {n}' for why, n in sorted(ended.items())) or 'none'})")
     for name, err in summary["failed"].items():
         print(f"FAILED {name}: {err}  (re-run the same command to resume it)")
     print(f"report: symslip report {args.out}")

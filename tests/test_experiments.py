@@ -1,4 +1,5 @@
-"""A two-trial sweep through Ray Tune (locally, tiny budget), its resume, and the report."""
+"""The grid: a two-trial sweep through Ray Tune (locally, tiny budget), how trials end and resume,
+its command line's bad values, the report."""
 import importlib.util
 import json
 from pathlib import Path
@@ -6,15 +7,22 @@ from pathlib import Path
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
+TINY = {"total_steps": 300, "warmup_steps": 150, "batch_size": 32, "max_episode_steps": 100,
+        "checkpoint_interval": 100, "log_interval": 100}
 
 
-def load_grid():
-    spec = importlib.util.spec_from_file_location("grid", ROOT / "experiments" / "grid.py")
+def load_experiment(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def load_grid():
+    return load_experiment("grid")
 
 
 def test_grid_is_the_papers():
@@ -29,18 +37,24 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     grid = load_grid()
     trials = [dict(robot="bolt", speed=1.05, bound=b, symmetry=s, seed=0)
               for b, s in (("slip", "equivariant"), ("const", "loss+augment"))]
-    overrides = {"total_steps": 300, "warmup_steps": 150, "batch_size": 32, "max_episode_steps": 100,
-                 "checkpoint_interval": 100, "log_interval": 100}
-    summary = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1)
-    assert summary["failed"] == {} and len(summary["completed"]) == 2
-    for t in trials:
-        run = tmp_path / "trials" / grid.trial_name(**t)
+    names = sorted(grid.trial_name(**t) for t in trials)
+    overrides = {**TINY, "eval_interval": 100, "stop_eval_length": 0}
+    summary = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --first")
+    assert summary["failed"] == {} and summary["completed"] == names
+    assert summary["ended"] == {name: "steps" for name in names}
+    for name in names:
+        run = tmp_path / "trials" / name
         metrics = json.loads((run / "eval.json").read_text())
         assert metrics["episode_length"] > 0 and (run / "config.json").is_file() and (run / "policy.pt").is_file()
+        record = json.loads((run / "trial.json").read_text())
+        assert record["ended"] == "steps" and record["step"] >= 300 and record["resumed_from_step"] is None
+        assert record["node_id"] and record["elapsed_s"] > 0 and record["last_eval_length"] > 0
     # Re-running the same sweep finds every trial finished and does no training.
     before = {p: p.stat().st_mtime for p in (tmp_path / "trials").glob("*/policy.pt")}
-    again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1)
+    again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --second")
     assert again["failed"] == {} and {p: p.stat().st_mtime for p in before} == before
+    commands = json.loads((tmp_path / "grid.json").read_text())["commands"]
+    assert [c["command"] for c in commands] == ["bolt.py --first", "bolt.py --second"]
 
     from symslip.analysis.report import make_report
 
@@ -49,6 +63,81 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     assert "curves_bolt_1.05.png" in text and (page.parent / "curves_bolt_1.05.png").is_file()
     assert (page.parent / "cost_of_transport.png").is_file()
     assert "with-SLIP, equivariant" in text and "without-SLIP, loss+augment" in text
+
+
+def tiny_spec(out: Path, seed: int = 0, **overrides) -> dict:
+    return {"trial": dict(robot="bolt", speed=1.05, bound="slip", symmetry="none", seed=seed),
+            "overrides": {**TINY, **overrides}, "out": str(out), "eval_episodes": 1}
+
+
+def test_trials_record_how_they_ended_and_a_trained_one_is_only_evaluated(tmp_path):
+    grid = load_grid()
+    cases = {"steps": {}, "reached": {"eval_interval": 100, "stop_eval_length": 1}, "budget": {"time_limit_s": 1e-3}}
+    records = {}
+    for seed, (why, extra) in enumerate(cases.items()):
+        spec = tiny_spec(tmp_path, seed, **extra)
+        metrics = grid.run_trial(spec)
+        run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+        assert json.loads((run / "eval.json").read_text()) == metrics
+        records[why] = json.loads((run / "trial.json").read_text())
+        assert records[why]["ended"] == why
+    assert records["steps"]["step"] >= 300
+    assert records["reached"]["step"] < 200 and records["reached"]["last_eval_length"] >= 1  # the first evaluation
+    assert records["budget"]["step"] < 100 and records["budget"]["elapsed_s"] >= 1e-3
+    # A trial killed after training, before its evaluation, is only evaluated when run again; the
+    # error an earlier session left is dropped once the trial has finished.
+    spec = tiny_spec(tmp_path, 0)
+    run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+    (run / "eval.json").unlink()
+    (run / "error.txt").write_text("Traceback ...\nKilledWorker: an earlier session\n")
+    trained = (run / "policy.pt").stat().st_mtime_ns, (run / "trial.json").read_text()
+    assert grid.run_trial(spec)["episode_length"] > 0 and (run / "eval.json").is_file()
+    assert ((run / "policy.pt").stat().st_mtime_ns, (run / "trial.json").read_text()) == trained
+    assert not (run / "error.txt").exists()
+
+
+def test_an_interrupted_trial_resumes_with_the_time_it_had_spent(tmp_path):
+    grid = load_grid()
+    from symslip.sac import train
+    from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
+
+    budget = 100.0
+    spec = tiny_spec(tmp_path, time_limit_s=budget)
+    run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+
+    class Killed(Exception):
+        pass
+
+    def kill(step: int) -> None:
+        if step >= 150:
+            raise Killed
+
+    with pytest.raises(Killed):
+        train(grid.trial_config(spec), run, progress=False, callback=kill)
+    path = latest_checkpoint(run)
+    state = load_checkpoint(path)
+    assert state["step"] >= 100 and not (run / "policy.pt").exists()
+    state["elapsed"] = budget - 1e-3  # as if its first session had spent all but a millisecond of the budget
+    torch.save(state, path)
+    grid.run_trial(spec)
+    record = json.loads((run / "trial.json").read_text())
+    assert record["resumed_from_step"] == state["step"] and record["ended"] == "budget"
+    assert record["elapsed_s"] >= budget and record["step"] < 300  # the budget went on, it did not restart
+
+
+def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
+    grid = load_grid()
+    bad = {("--budget-s", "-5"): "argument --budget-s: must be > 0, got -5",
+           ("--budget-s", "nan"): "argument --budget-s: must be > 0, got nan",
+           ("--steps", "1e6"): "argument --steps: expected an integer, got '1e6'",
+           ("--eval-interval", "0"): "--stop-eval-length 1000 needs evaluations",
+           ("--symmetries", "mirror"): "unknown symmetry mode 'mirror'"}
+    for args, message in bad.items():
+        with pytest.raises(SystemExit) as exit_:
+            grid.main("bolt", (1.05,), [*args, "--out", str(tmp_path / "grid")])
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "grid").exists()  # nothing was started
 
 
 def load_time_to_run():
