@@ -24,6 +24,8 @@ import sys
 import time
 import traceback
 from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
 from itertools import product
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
@@ -34,6 +36,13 @@ if TYPE_CHECKING:
 BOUNDS = ("slip", "const")
 SYMMETRIES = ("none", "loss+augment", "equivariant")
 TRIAL_RECORD = "trial.json"
+LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+"""Ray's multi-node switch; "0" makes a local instance take 127.0.0.1 as its node IP and so bind its
+servers to loopback only (see :func:`ray_session`)."""
+
+
+class ClusterError(RuntimeError):
+    """No connection to the Ray cluster at --address (one line: why, what to set)."""
 
 
 def trial_name(robot: str, speed: float, bound: str, symmetry: str, seed: int) -> str:
@@ -111,6 +120,48 @@ def _tune_trainable(config: dict):
         raise
 
 
+@contextmanager
+def ray_session(address: str | None = None, cpus: int | None = None) -> Iterator[None]:
+    """Connect to the Ray cluster at ``address``, or start a local instance of ``cpus`` CPUs that
+    listens on loopback only; shut down on exit.
+
+    Ray (2.60) binds its gRPC servers to 127.0.0.1 only when its node IP is 127.0.0.1, and maps a
+    requested 127.0.0.1 to the host's routable IP unless multi-node clusters are switched off
+    (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, which Ray reads into ``ray_constants.ENABLE_RAY_CLUSTER``
+    when imported): both are switched off for the local instance's lifetime and restored afterwards.
+    """
+    import ray
+    from ray._private import ray_constants
+
+    if address:
+        try:
+            ray.init(address=address)
+        except ConnectionError as exc:
+            if "InvalidAuthToken" in str(exc.__cause__):  # Ray gives its auth error as text in the cause
+                raise ClusterError(f"the Ray cluster at {address} refused this driver's token: set "
+                                   f"RAY_AUTH_MODE=token and the cluster's token (RAY_AUTH_TOKEN, "
+                                   f"RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token)") from exc
+            raise ClusterError(f"could not connect to a Ray cluster at {address} ({exc}); "
+                               f"is `ray start --head` running there?") from exc
+        try:
+            yield
+        finally:
+            ray.shutdown()
+        return
+    saved_env, saved_flag = os.environ.get(LOOPBACK_ENV), ray_constants.ENABLE_RAY_CLUSTER
+    os.environ[LOOPBACK_ENV], ray_constants.ENABLE_RAY_CLUSTER = "0", False  # the env: for Ray's processes
+    try:
+        ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+        yield
+    finally:
+        ray.shutdown()
+        ray_constants.ENABLE_RAY_CLUSTER = saved_flag
+        if saved_env is None:
+            os.environ.pop(LOOPBACK_ENV, None)
+        else:
+            os.environ[LOOPBACK_ENV] = saved_env
+
+
 def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None = None, cpus: int | None = None,
              eval_episodes: int = 3, max_failures: int = 1, command: str | None = None) -> dict:
     """Run all trials through Ray Tune; returns {"completed": [...], "failed": {name: error},
@@ -120,7 +171,6 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
     specs = [{"trial": t, "overrides": overrides, "out": str(out), "eval_episodes": eval_episodes} for t in trials]
     for spec in specs:
         trial_config(spec)
-    import ray
     from ray import tune
 
     out.mkdir(parents=True, exist_ok=True)
@@ -129,20 +179,15 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
     commands.append({"command": command, "cwd": os.getcwd(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
     _write_json(record, {"commands": commands, "trials": trials, "overrides": overrides})
     started = time.time()
-    if address:
-        ray.init(address=address, ignore_reinit_error=True)
-    else:
-        ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, ignore_reinit_error=True,
-                 log_to_driver=False)
-    tuner = tune.Tuner(
-        tune.with_resources(_tune_trainable, {"cpu": 1}),
-        param_space={"spec": tune.grid_search(specs)},
-        tune_config=tune.TuneConfig(num_samples=1),
-        run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
-                                  failure_config=tune.FailureConfig(max_failures=max_failures)),
-    )
-    results = tuner.fit()
-    ray.shutdown()
+    with ray_session(address, cpus):
+        tuner = tune.Tuner(
+            tune.with_resources(_tune_trainable, {"cpu": 1}),
+            param_space={"spec": tune.grid_search(specs)},
+            tune_config=tune.TuneConfig(num_samples=1),
+            run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
+                                      failure_config=tune.FailureConfig(max_failures=max_failures)),
+        )
+        results = tuner.fit()
     completed, failed, ended = [], {}, {}
     for res in results:
         name = trial_name(**res.config["spec"]["trial"])
@@ -198,7 +243,8 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
     ap.add_argument("--eval-episodes", type=_number(int, 0, True), default=3,
                     help="episodes of each trial's final evaluation (eval.json)")
     ap.add_argument("--address", default=None,
-                    help="address of an existing Ray cluster (default: run locally)")
+                    help="HOST:PORT of a running Ray cluster (default: a local instance on loopback); "
+                         "with the cluster's token, RAY_AUTH_MODE=token")
     ap.add_argument("--cpus", type=_number(int, 0, True), default=None,
                     help="local CPUs for parallel trials (default: all)")
     args = ap.parse_args(argv)
@@ -217,7 +263,7 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
     try:
         summary = run_grid(trials, args.out, overrides, address=args.address, cpus=args.cpus,
                            eval_episodes=args.eval_episodes, command=command)
-    except ValueError as exc:
+    except (ValueError, ClusterError) as exc:
         ap.error(str(exc).splitlines()[0])
     ended = Counter(summary["ended"].values())
     print(f"completed {len(summary['completed'])}/{len(trials)} trials in {summary['wall_time_s']:.0f} s "

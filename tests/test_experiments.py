@@ -1,7 +1,17 @@
-"""The grid: a two-trial sweep through Ray Tune (locally, tiny budget), how trials end and resume,
-its command line's bad values, the report."""
+"""The grid: two-trial sweeps through Ray Tune (a local instance on loopback, and a real two-node
+cluster started with `ray start`), how trials end and resume, the report."""
 import importlib.util
 import json
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -138,6 +148,124 @@ def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err
         assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
     assert not (tmp_path / "grid").exists()  # nothing was started
+
+
+def _descendants(pid: int) -> set[int]:
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+@pytest.mark.skipif(shutil.which("ss") is None, reason="needs `ss` (iproute2) to list listening sockets")
+def test_local_ray_listens_on_loopback_only():
+    grid = load_grid()
+    with grid.ray_session(cpus=1):
+        import ray
+
+        ray.get(ray.remote(lambda: 0).remote())  # a worker is up too
+        ours = _descendants(os.getpid()) | {os.getpid()}
+        lines = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout.splitlines()
+        listening = [line.split()[3] for line in lines
+                     if any(int(pid) in ours for pid in re.findall(r"pid=(\d+)", line))]
+    assert len(listening) >= 4, lines  # GCS, raylet, this driver, the worker, ...
+    assert all(re.fullmatch(r"(127\.0\.0\.1|\[::ffff:127\.0\.0\.1\]|\[::1\]):\d+", a) for a in listening), listening
+    assert grid.LOOPBACK_ENV not in os.environ  # restored
+
+
+RAY = shutil.which("ray", path=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _alive(groups: list[int]) -> list[int]:
+    """Pids of the processes (zombies aside) in these process groups."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) in groups and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def _stop_groups(groups: list[int]) -> list[int]:
+    """SIGKILL the process groups (what `ray stop --force` sends, here to these groups only: Ray's
+    servers take over 10 s to heed a SIGTERM); returns the pids still alive 5 s later."""
+    for group in groups:
+        try:
+            os.killpg(group, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + 5.0
+    while _alive(groups) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return _alive(groups)
+
+
+@pytest.fixture
+def two_node_cluster():
+    """A Ray head and a second node on this machine, joined through the loopback address, with a
+    token of their own; yields (address, env for a driver). Each `ray start` runs in a new process
+    group (its daemons and workers stay in it), so teardown stops exactly these processes."""
+    port = _free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32), PYTHONPATH=str(ROOT))
+    temp = [tempfile.mkdtemp(prefix="ray", dir="/tmp") for _ in range(2)]  # short: socket paths must fit 107 bytes
+    common = ["--num-cpus=1", "--object-store-memory=100000000", "--disable-usage-stats"]
+    head = [RAY, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--include-dashboard=false",
+            "--dashboard-host=127.0.0.1", f"--ray-client-server-port={_free_port()}", f"--temp-dir={temp[0]}", *common]
+    node = [RAY, "start", f"--address=127.0.0.1:{port}", f"--temp-dir={temp[1]}", *common]
+    groups: list[int] = []
+    try:
+        for cmd in (head, node):
+            proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True)
+            groups.append(proc.pid)
+            out, _ = proc.communicate(timeout=60)
+            assert proc.returncode == 0, out
+        yield f"127.0.0.1:{port}", env, groups
+    finally:
+        left = _stop_groups(groups)
+        for d in temp:
+            shutil.rmtree(d, ignore_errors=True)
+        assert not left, f"Ray processes survived the teardown: {left}"
+
+
+@pytest.mark.skipif(RAY is None, reason="needs the `ray` command-line tool (ray start) beside this Python")
+def test_grid_runs_on_a_two_node_ray_cluster(tmp_path, two_node_cluster):
+    address, env, groups = two_node_cluster
+    grid = load_grid()
+    driver = subprocess.Popen(
+        [sys.executable, str(ROOT / "experiments" / "bolt.py"), "--address", address, "--out", str(tmp_path),
+         "--speeds", "1.05", "--bounds", "slip", "--symmetries", "none", "--seeds", "2", "--steps", "200",
+         "--warmup-steps", "100", "--eval-interval", "100", "--stop-eval-length", "0", "--eval-episodes", "1"],
+        env=env, cwd=ROOT, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    groups.append(driver.pid)
+    out, _ = driver.communicate(timeout=120)
+    assert driver.returncode == 0, out[-3000:]
+    assert "completed 2/2 trials" in out and "ended: steps 2" in out
+    records = [json.loads((tmp_path / "trials" / grid.trial_name("bolt", 1.05, "slip", "none", seed) /
+                           "trial.json").read_text()) for seed in (0, 1)]
+    assert all(r["ended"] == "steps" and r["step"] >= 200 for r in records)
+    assert len({r["node_id"] for r in records}) == 2  # one trial on each 1-CPU node
+    command = json.loads((tmp_path / "grid.json").read_text())["commands"][0]["command"]
+    assert f"--address {address}" in command and command.endswith("--eval-episodes 1")
 
 
 def load_time_to_run():
