@@ -1,5 +1,6 @@
 """The grid: two-trial sweeps through Ray Tune (a local instance on loopback, and a real two-node
-cluster started with `ray start`), how trials end and resume, the report."""
+cluster started with `ray start`), how trials end and resume, the light copy of the results, the report."""
+import filecmp
 import importlib.util
 import json
 import os
@@ -43,8 +44,10 @@ def test_grid_is_the_papers():
     assert {t["bound"] for t in trials} == {"slip", "const"}
 
 
-def test_two_trial_sweep_through_ray_and_report(tmp_path):
-    grid = load_grid()
+def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
+    grid, collect = load_grid(), load_experiment("collect_results")
+    from symslip.sac.checkpoint import load_checkpoint
+
     trials = [dict(robot="bolt", speed=1.05, bound=b, symmetry=s, seed=0)
               for b, s in (("slip", "equivariant"), ("const", "loss+augment"))]
     names = sorted(grid.trial_name(**t) for t in trials)
@@ -66,9 +69,32 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     commands = json.loads((tmp_path / "grid.json").read_text())["commands"]
     assert [c["command"] for c in commands] == ["bolt.py --first", "bolt.py --second"]
 
+    light = tmp_path / "light"
+    done = collect.collect(tmp_path, light)
+    assert done["trials"] == names and done["unfinished"] == []
+    for name in names:
+        src, dst = tmp_path / "trials" / name, light / "trials" / name
+        kept = {p.name for p in dst.iterdir()}
+        assert {"config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "policy.pt"} <= kept
+        assert kept <= set(collect.TRIAL_FILES) | {collect.BEST}  # no checkpoints/, no tb/
+        assert filecmp.cmp(src / "policy.pt", dst / "policy.pt", shallow=False)
+        best, final = load_checkpoint(src / collect.BEST), load_checkpoint(src / "policy.pt")
+        if (dst / collect.BEST).is_file():
+            assert not collect.same_weights(best, final)
+            half = load_checkpoint(dst / collect.BEST)
+            assert all(v.dtype == torch.float16 for v in half["plain_actor"].values())
+            assert half["eval"] == best["eval"]
+        else:
+            assert collect.same_weights(best, final)
+    full = sum(p.stat().st_size for p in (tmp_path / "trials").rglob("*") if p.is_file())
+    assert done["bytes"] < full / 20  # the checkpoints (with their replay buffers) dominate a trial folder
+    assert (light / "grid.json").is_file() and (light / "summary.json").is_file()
+    with pytest.raises(FileExistsError, match="not empty"):
+        collect.collect(tmp_path, light)
+
     from symslip.analysis.report import make_report
 
-    page = make_report(tmp_path, steps=100)
+    page = make_report(light, steps=100)  # the light copy is enough for the report
     text = page.read_text()
     assert "curves_bolt_1.05.png" in text and (page.parent / "curves_bolt_1.05.png").is_file()
     assert (page.parent / "cost_of_transport.png").is_file()

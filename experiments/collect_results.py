@@ -1,0 +1,128 @@
+"""Copy a grid's results, light, into experiments/results/NAME/: what the report and evaluation need.
+
+    python experiments/collect_results.py runs/experiments/bolt bolt_budget
+
+Kept: the grid's ``grid.json``, ``summary.json`` and ``report/`` (if made); per finished or failed
+trial ``config.json``, ``metrics.csv``, ``eval.csv``, ``eval.json``, ``trial.json``, ``error.txt``
+and ``policy.pt``, plus ``best_policy.pt`` where its weights differ from ``policy.pt``'s (at half
+precision where that copy loads, else as is). Left out: checkpoints (each holds the whole replay
+buffer), TensorBoard events, Ray Tune's own folder. Unfinished trials (no ``eval.json``, no
+``error.txt``) are not collected.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+import torch
+
+TRIAL_FILES = ("config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "error.txt", "policy.pt")
+GRID_FILES = ("grid.json", "summary.json")
+BEST = "best_policy.pt"
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def same_weights(a: dict, b: dict) -> bool:
+    """Whether two policy files' actors hold equal tensors."""
+    return a["actor"].keys() == b["actor"].keys() and all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+
+
+def half_policy(state: dict) -> dict:
+    """The policy file ``state`` with its actors' floating-point tensors at half precision."""
+    half = {k: v.half() if v.is_floating_point() else v for k, v in state["actor"].items()}
+    plain = {k: v.half() if v.is_floating_point() else v for k, v in state["plain_actor"].items()}
+    return {**state, "actor": half, "plain_actor": plain}
+
+
+def loads_as_policy(path: Path, reference: dict, atol: float = 1e-2) -> bool:
+    """Whether ``path`` loads into a plain actor whose mean actions stay within ``atol`` of
+    ``reference``'s (a full-precision policy file's) on random observations."""
+    from symslip.nets import MLPActor
+    from symslip.sac.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        state = load_checkpoint(path)
+    except CheckpointError:
+        return False
+    meta, hidden = reference["meta"], reference["config"]["hidden"]
+    actors = []
+    for s in (state, reference):
+        actor = MLPActor(meta["obs_dim"], meta["act_dim"], hidden)
+        try:
+            actor.load_state_dict(s["plain_actor"])
+        except (KeyError, RuntimeError):
+            return False
+        actors.append(actor.eval())
+    obs = torch.randn(256, meta["obs_dim"], generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        a, b = (torch.tanh(actor(obs)[0]) for actor in actors)
+    return bool((a - b).abs().max() <= atol)
+
+
+def _copy_best(run: Path, dest: Path) -> str:
+    """Copy run/best_policy.pt as described above; returns what was done."""
+    from symslip.sac.checkpoint import load_checkpoint
+
+    best = load_checkpoint(run / BEST)
+    if (run / "policy.pt").is_file() and same_weights(best, load_checkpoint(run / "policy.pt")):
+        return "same weights as policy.pt: left out"
+    torch.save(half_policy(best), dest / BEST)
+    if loads_as_policy(dest / BEST, best):
+        return "kept at half precision"
+    shutil.copy2(run / BEST, dest / BEST)
+    return "kept (half precision did not load)"
+
+
+def collect(grid_dir: Path, dest: Path) -> dict:
+    """Copy the grid in ``grid_dir`` into ``dest`` (which must not exist or be empty); returns
+    {"trials": [names], "unfinished": [names], "best_policy": {name: what was done}, "bytes": size of dest}."""
+    grid_dir, dest = Path(grid_dir), Path(dest)
+    if not (grid_dir / "trials").is_dir():
+        raise FileNotFoundError(f"{grid_dir} has no trials/ folder: is it a grid's --out?")
+    if dest.exists() and any(dest.iterdir()):
+        raise FileExistsError(f"{dest} already exists and is not empty")
+    trials, unfinished, best = [], [], {}
+    for run in sorted(p for p in (grid_dir / "trials").iterdir() if p.is_dir()):
+        if not ((run / "eval.json").is_file() or (run / "error.txt").is_file()):
+            unfinished.append(run.name)
+            continue
+        out = dest / "trials" / run.name
+        out.mkdir(parents=True)
+        for name in TRIAL_FILES:
+            if (run / name).is_file():
+                shutil.copy2(run / name, out / name)
+        if (run / BEST).is_file():
+            best[run.name] = _copy_best(run, out)
+        trials.append(run.name)
+    for name in GRID_FILES:
+        if (grid_dir / name).is_file():
+            shutil.copy2(grid_dir / name, dest / name)
+    if (grid_dir / "report").is_dir():
+        shutil.copytree(grid_dir / "report", dest / "report")
+    size = sum(p.stat().st_size for p in dest.rglob("*") if p.is_file())
+    return {"trials": trials, "unfinished": unfinished, "best_policy": best, "bytes": size}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("grid", type=Path, help="the grid's --out folder")
+    ap.add_argument("name", help=f"the copy goes to {RESULTS}/NAME")
+    args = ap.parse_args(argv)
+    dest = RESULTS / args.name
+    try:
+        done = collect(args.grid, dest)
+    except (FileNotFoundError, FileExistsError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{len(done['trials'])} trials -> {dest} ({done['bytes'] / 1e6:.1f} MB)")
+    for name in done["unfinished"]:
+        print(f"not collected (unfinished): {name}")
+    for name, what in done["best_policy"].items():
+        print(f"{name}/{BEST}: {what}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
