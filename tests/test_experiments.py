@@ -1,20 +1,39 @@
-"""A two-trial sweep through Ray Tune (locally, tiny budget), its resume, and the report."""
+"""The grid: two-trial sweeps through Ray Tune (a local instance on loopback, and a real two-node
+cluster started with `ray start`), how trials end and resume, the light copy of the results, the report."""
+import filecmp
 import importlib.util
 import json
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
+TINY = {"total_steps": 300, "warmup_steps": 150, "batch_size": 32, "max_episode_steps": 100,
+        "checkpoint_interval": 100, "log_interval": 100}
 
 
-def load_grid():
-    spec = importlib.util.spec_from_file_location("grid", ROOT / "experiments" / "grid.py")
+def load_experiment(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def load_grid():
+    return load_experiment("grid")
 
 
 def test_grid_is_the_papers():
@@ -25,26 +44,57 @@ def test_grid_is_the_papers():
     assert {t["bound"] for t in trials} == {"slip", "const"}
 
 
-def test_two_trial_sweep_through_ray_and_report(tmp_path):
-    grid = load_grid()
+def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
+    grid, collect = load_grid(), load_experiment("collect_results")
+    from symslip.sac.checkpoint import load_checkpoint
+
     trials = [dict(robot="bolt", speed=1.05, bound=b, symmetry=s, seed=0)
               for b, s in (("slip", "equivariant"), ("const", "loss+augment"))]
-    overrides = {"total_steps": 300, "warmup_steps": 150, "batch_size": 32, "max_episode_steps": 100,
-                 "checkpoint_interval": 100, "log_interval": 100}
-    summary = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1)
-    assert summary["failed"] == {} and len(summary["completed"]) == 2
-    for t in trials:
-        run = tmp_path / "trials" / grid.trial_name(**t)
+    names = sorted(grid.trial_name(**t) for t in trials)
+    overrides = {**TINY, "eval_interval": 100, "stop_eval_length": 0}
+    summary = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --first")
+    assert summary["failed"] == {} and summary["completed"] == names
+    assert summary["ended"] == {name: "steps" for name in names}
+    for name in names:
+        run = tmp_path / "trials" / name
         metrics = json.loads((run / "eval.json").read_text())
         assert metrics["episode_length"] > 0 and (run / "config.json").is_file() and (run / "policy.pt").is_file()
+        record = json.loads((run / "trial.json").read_text())
+        assert record["ended"] == "steps" and record["step"] >= 300 and record["resumed_from_step"] is None
+        assert record["node_id"] and record["elapsed_s"] > 0 and record["last_eval_length"] > 0
     # Re-running the same sweep finds every trial finished and does no training.
     before = {p: p.stat().st_mtime for p in (tmp_path / "trials").glob("*/policy.pt")}
-    again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1)
+    again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --second")
     assert again["failed"] == {} and {p: p.stat().st_mtime for p in before} == before
+    commands = json.loads((tmp_path / "grid.json").read_text())["commands"]
+    assert [c["command"] for c in commands] == ["bolt.py --first", "bolt.py --second"]
+
+    light = tmp_path / "light"
+    done = collect.collect(tmp_path, light)
+    assert done["trials"] == names and done["unfinished"] == []
+    for name in names:
+        src, dst = tmp_path / "trials" / name, light / "trials" / name
+        kept = {p.name for p in dst.iterdir()}
+        assert {"config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "policy.pt"} <= kept
+        assert kept <= set(collect.TRIAL_FILES) | {collect.BEST}  # no checkpoints/, no tb/
+        assert filecmp.cmp(src / "policy.pt", dst / "policy.pt", shallow=False)
+        best, final = load_checkpoint(src / collect.BEST), load_checkpoint(src / "policy.pt")
+        if (dst / collect.BEST).is_file():
+            assert not collect.same_weights(best, final)
+            half = load_checkpoint(dst / collect.BEST)
+            assert all(v.dtype == torch.float16 for v in half["plain_actor"].values())
+            assert half["eval"] == best["eval"]
+        else:
+            assert collect.same_weights(best, final)
+    full = sum(p.stat().st_size for p in (tmp_path / "trials").rglob("*") if p.is_file())
+    assert done["bytes"] < full / 20  # the checkpoints (with their replay buffers) dominate a trial folder
+    assert (light / "grid.json").is_file() and (light / "summary.json").is_file()
+    with pytest.raises(FileExistsError, match="not empty"):
+        collect.collect(tmp_path, light)
 
     from symslip.analysis.report import make_report
 
-    page = make_report(tmp_path, steps=100)
+    page = make_report(light, steps=100)  # the light copy is enough for the report
     text = page.read_text()
     assert "curves_bolt_1.05.png" in text and (page.parent / "curves_bolt_1.05.png").is_file()
     assert (page.parent / "cost_of_transport.png").is_file()
@@ -52,6 +102,199 @@ def test_two_trial_sweep_through_ray_and_report(tmp_path):
     assert "## The paper's claims, checked" in text and "| 0/1 |" in text  # 300 steps reach no 1000-step evaluation
     rows = json.loads((page.parent / "trials.json").read_text())
     assert {(r["bound"], r["symmetry"]) for r in rows} == {("slip", "equivariant"), ("const", "loss+augment")}
+
+
+def tiny_spec(out: Path, seed: int = 0, **overrides) -> dict:
+    return {"trial": dict(robot="bolt", speed=1.05, bound="slip", symmetry="none", seed=seed),
+            "overrides": {**TINY, **overrides}, "out": str(out), "eval_episodes": 1}
+
+
+def test_trials_record_how_they_ended_and_a_trained_one_is_only_evaluated(tmp_path):
+    grid = load_grid()
+    cases = {"steps": {}, "reached": {"eval_interval": 100, "stop_eval_length": 1}, "budget": {"time_limit_s": 1e-3}}
+    records = {}
+    for seed, (why, extra) in enumerate(cases.items()):
+        spec = tiny_spec(tmp_path, seed, **extra)
+        metrics = grid.run_trial(spec)
+        run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+        assert json.loads((run / "eval.json").read_text()) == metrics
+        records[why] = json.loads((run / "trial.json").read_text())
+        assert records[why]["ended"] == why
+    assert records["steps"]["step"] >= 300
+    assert records["reached"]["step"] < 200 and records["reached"]["last_eval_length"] >= 1  # the first evaluation
+    assert records["budget"]["step"] < 100 and records["budget"]["elapsed_s"] >= 1e-3
+    # A trial killed after training, before its evaluation, is only evaluated when run again; the
+    # error an earlier session left is dropped once the trial has finished.
+    spec = tiny_spec(tmp_path, 0)
+    run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+    (run / "eval.json").unlink()
+    (run / "error.txt").write_text("Traceback ...\nKilledWorker: an earlier session\n")
+    trained = (run / "policy.pt").stat().st_mtime_ns, (run / "trial.json").read_text()
+    assert grid.run_trial(spec)["episode_length"] > 0 and (run / "eval.json").is_file()
+    assert ((run / "policy.pt").stat().st_mtime_ns, (run / "trial.json").read_text()) == trained
+    assert not (run / "error.txt").exists()
+
+
+def test_an_interrupted_trial_resumes_with_the_time_it_had_spent(tmp_path):
+    grid = load_grid()
+    from symslip.sac import train
+    from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
+
+    budget = 100.0
+    spec = tiny_spec(tmp_path, time_limit_s=budget)
+    run = tmp_path / "trials" / grid.trial_name(**spec["trial"])
+
+    class Killed(Exception):
+        pass
+
+    def kill(step: int) -> None:
+        if step >= 150:
+            raise Killed
+
+    with pytest.raises(Killed):
+        train(grid.trial_config(spec), run, progress=False, callback=kill)
+    path = latest_checkpoint(run)
+    state = load_checkpoint(path)
+    assert state["step"] >= 100 and not (run / "policy.pt").exists()
+    state["elapsed"] = budget - 1e-3  # as if its first session had spent all but a millisecond of the budget
+    torch.save(state, path)
+    grid.run_trial(spec)
+    record = json.loads((run / "trial.json").read_text())
+    assert record["resumed_from_step"] == state["step"] and record["ended"] == "budget"
+    assert record["elapsed_s"] >= budget and record["step"] < 300  # the budget went on, it did not restart
+
+
+def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
+    grid = load_grid()
+    bad = {("--budget-s", "-5"): "argument --budget-s: must be > 0, got -5",
+           ("--budget-s", "nan"): "argument --budget-s: must be > 0, got nan",
+           ("--steps", "1e6"): "argument --steps: expected an integer, got '1e6'",
+           ("--eval-interval", "0"): "--stop-eval-length 1000 needs evaluations",
+           ("--symmetries", "mirror"): "unknown symmetry mode 'mirror'"}
+    for args, message in bad.items():
+        with pytest.raises(SystemExit) as exit_:
+            grid.main("bolt", (1.05,), [*args, "--out", str(tmp_path / "grid")])
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "grid").exists()  # nothing was started
+
+
+def _descendants(pid: int) -> set[int]:
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+@pytest.mark.skipif(shutil.which("ss") is None, reason="needs `ss` (iproute2) to list listening sockets")
+def test_local_ray_listens_on_loopback_only():
+    grid = load_grid()
+    with grid.ray_session(cpus=1):
+        import ray
+
+        ray.get(ray.remote(lambda: 0).remote())  # a worker is up too
+        ours = _descendants(os.getpid()) | {os.getpid()}
+        lines = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout.splitlines()
+        listening = [line.split()[3] for line in lines
+                     if any(int(pid) in ours for pid in re.findall(r"pid=(\d+)", line))]
+    assert len(listening) >= 4, lines  # GCS, raylet, this driver, the worker, ...
+    assert all(re.fullmatch(r"(127\.0\.0\.1|\[::ffff:127\.0\.0\.1\]|\[::1\]):\d+", a) for a in listening), listening
+    assert grid.LOOPBACK_ENV not in os.environ  # restored
+
+
+RAY = shutil.which("ray", path=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _alive(groups: list[int]) -> list[int]:
+    """Pids of the processes (zombies aside) in these process groups."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) in groups and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def _stop_groups(groups: list[int]) -> list[int]:
+    """SIGKILL the process groups (what `ray stop --force` sends, here to these groups only: Ray's
+    servers take over 10 s to heed a SIGTERM); returns the pids still alive 5 s later."""
+    for group in groups:
+        try:
+            os.killpg(group, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + 5.0
+    while _alive(groups) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return _alive(groups)
+
+
+@pytest.fixture
+def two_node_cluster():
+    """A Ray head and a second node on this machine, joined through the loopback address, with a
+    token of their own; yields (address, env for a driver). Each `ray start` runs in a new process
+    group (its daemons and workers stay in it), so teardown stops exactly these processes."""
+    port = _free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32), PYTHONPATH=str(ROOT))
+    temp = [tempfile.mkdtemp(prefix="ray", dir="/tmp") for _ in range(2)]  # short: socket paths must fit 107 bytes
+    common = ["--num-cpus=1", "--object-store-memory=100000000", "--disable-usage-stats"]
+    head = [RAY, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--include-dashboard=false",
+            "--dashboard-host=127.0.0.1", f"--ray-client-server-port={_free_port()}", f"--temp-dir={temp[0]}", *common]
+    node = [RAY, "start", f"--address=127.0.0.1:{port}", f"--temp-dir={temp[1]}", *common]
+    groups: list[int] = []
+    try:
+        for cmd in (head, node):
+            proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True)
+            groups.append(proc.pid)
+            out, _ = proc.communicate(timeout=60)
+            assert proc.returncode == 0, out
+        yield f"127.0.0.1:{port}", env, groups
+    finally:
+        left = _stop_groups(groups)
+        for d in temp:
+            shutil.rmtree(d, ignore_errors=True)
+        assert not left, f"Ray processes survived the teardown: {left}"
+
+
+@pytest.mark.skipif(RAY is None, reason="needs the `ray` command-line tool (ray start) beside this Python")
+def test_grid_runs_on_a_two_node_ray_cluster(tmp_path, two_node_cluster):
+    address, env, groups = two_node_cluster
+    grid = load_grid()
+    driver = subprocess.Popen(
+        [sys.executable, str(ROOT / "experiments" / "bolt.py"), "--address", address, "--out", str(tmp_path),
+         "--speeds", "1.05", "--bounds", "slip", "--symmetries", "none", "--seeds", "2", "--steps", "200",
+         "--warmup-steps", "100", "--eval-interval", "100", "--stop-eval-length", "0", "--eval-episodes", "1"],
+        env=env, cwd=ROOT, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    groups.append(driver.pid)
+    out, _ = driver.communicate(timeout=120)
+    assert driver.returncode == 0, out[-3000:]
+    assert "completed 2/2 trials" in out and "ended: steps 2" in out
+    records = [json.loads((tmp_path / "trials" / grid.trial_name("bolt", 1.05, "slip", "none", seed) /
+                           "trial.json").read_text()) for seed in (0, 1)]
+    assert all(r["ended"] == "steps" and r["step"] >= 200 for r in records)
+    assert len({r["node_id"] for r in records}) == 2  # one trial on each 1-CPU node
+    command = json.loads((tmp_path / "grid.json").read_text())["commands"][0]["command"]
+    assert f"--address {address}" in command and command.endswith("--eval-episodes 1")
 
 
 def load_time_to_run():
