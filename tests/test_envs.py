@@ -127,11 +127,13 @@ LATERAL = {**LEVERS_ON, "observation": "lateral"}
 GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5}
 WIDE = {**GAIT, "start": "wide"}
 STANCE = {**GAIT, "start": "stance"}
+STRIDE = {**GAIT, "start": "stride"}
 
 
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
                                            ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
-                                           ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE)])
+                                           ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE),
+                                           ("bolt", STRIDE)])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -281,6 +283,27 @@ def test_stance_starts_put_the_carrying_set_on_the_ground_standing_still(robot):
     env.close()
 
 
+def test_stride_starts_take_the_cards_posture_for_the_leading_side():
+    env = make_env("bolt", start="stride")
+    u = env.unwrapped
+    posture = u.robot.stride_posture
+    assert posture is not None and not np.allclose(posture, u.robot.nominal_posture)
+    seen = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        q, _ = u.sim.get_state()
+        carrying = u.carrying(u._start_step)
+        # FL_FOOT carries with lead 0: the card's posture; FR_FOOT: its sagittal mirror (HAA negated, legs swapped)
+        expected = posture if carrying[0] else np.r_[-posture[3], posture[4:6], -posture[0], posture[1:3]]
+        assert np.abs(q[7:] - expected).max() <= u.config.reset_noise + 1e-12
+        assert u.sim.contacts().sum() == 0 and u.reference.phase[u._start_step] < np.pi
+        seen.add(int(carrying[0]))
+    assert seen == {0, 1}
+    env.close()
+    with pytest.raises(ValueError, match="stride_posture"):
+        make_env("solo", speed=SPEEDS["solo"], start="stride")
+
+
 @pytest.mark.parametrize("robot", ["bolt", "solo"])
 def test_wide_starts_spread_the_posture_and_keep_the_feet_clear(robot):
     env = make_env(robot, speed=SPEEDS[robot], start="wide")
@@ -406,6 +429,14 @@ def test_gait_lever_errors_are_named(tmp_path):
     path.write_text(yaml.safe_dump(card))
     with pytest.raises(RobotError, match="alternating_stances"):
         load_robot(path)
+    card["alternating_stances"] = [["FL_FOOT"], ["FR_FOOT"]]
+    card["stride_posture"] = {"FL_KNEE": -1.0}
+    path = tmp_path / "bolt_bad_stride.yaml"
+    path.write_text(yaml.safe_dump(card))
+    with pytest.raises(RobotError, match="stride_posture"):
+        load_robot(path)
+    with pytest.raises(ValueError, match="unknown start 'run'; valid: 'apex', 'flight', 'wide', 'stance', 'stride'"):
+        make_env("bolt", start="run")
 
 
 def test_stance_bound_ends_the_episode_when_the_off_set_lands_in_stance():

@@ -18,7 +18,10 @@ until the feet clear the ground), so that the policy meets touch-downs from the 
 postures its own stride leaves behind, not only from the nominal posture; or mid-stride
 (``start="stance"``, a gait lever: needs the card's ``alternating_stances``): at a stance step of
 cycle 0 with the carrying set's feet on the ground where the SLIP leg puts its foot and the other
-legs in a random swing posture (:meth:`LocomotionEnv._stance_state`).
+legs in a random swing posture (:meth:`LocomotionEnv._stance_state`); or in flight in the card's
+``stride_posture`` (``start="stride"``): the carrying set tucked forward to land, the other set
+trailing after its push-off, mirrored for the other leading side, so that the first touch-down is
+the hand-over from one stance set to the other that every later stride repeats.
 ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex 1.05 r0) by the member
 of the orbit family at the same speed whose stance force per leg is closest to what the legs'
 actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
@@ -77,7 +80,7 @@ class LocomotionConfig:
     stance_bound: bool = False
 
 
-LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance"),
+LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
           "reference": ("paper", "feasible"), "clock": ("none", "legs")}
 """Valid values of the env's learning levers; the first is the paper's."""
 
@@ -146,7 +149,7 @@ class LocomotionEnv(gym.Env):
         extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
                  "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
         self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0 or stance_bound or start == "stance":
+        if clock != "none" or stance_reward > 0 or stance_bound or start in ("stance", "stride"):
             self._stance_set, self._set_swap = self._alternating_stances(rs)
         if clock == "legs":
             extra += [Field("clock_cos", rs.parts.feet), Field("clock_sin", rs.parts.feet)]
@@ -176,6 +179,16 @@ class LocomotionEnv(gym.Env):
         self._start_step = self._apex_step
         self._start_steps = {"apex": lambda: np.array([self._apex_step]), "stance": self._stance_starts}.get(
             start, lambda: self._flight_starts(cycle_steps))()
+        if start == "stride":
+            if self.robot.stride_posture is None:
+                raise ValueError(f"start 'stride' needs the robot card field stride_posture (joint angles of a "
+                                 f"mid-flight stride); {self.robot.card_path or self.robot.name} has none")
+            swap = int(np.flatnonzero(self._set_swap)[0])  # an element that swaps the sets: the other side's posture
+            perm, sign = self._group.joint_map(swap, self.robot.n_joints)
+            other = np.empty(self.robot.n_joints)
+            other[perm] = sign * self.robot.stride_posture
+            self._stride_postures = (self.robot.stride_posture, other)
+            self._start_steps = self._flight_starts(cycle_steps, self.robot.stride_posture)
         if start == "stance":
             self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
             chains = [self._leg_chain(f) for f in self._feet]
@@ -188,7 +201,7 @@ class LocomotionEnv(gym.Env):
         it swaps the sets (ValueError when the card names none or an element splits a set)."""
         robot = self.robot
         if robot.alternating_stances is None:
-            raise ValueError(f"the gait levers (clock, stance_reward, stance_bound, start 'stance') need the robot card field "
+            raise ValueError(f"the gait levers (clock, stance_reward, stance_bound, start 'stance' or 'stride') need the robot card field "
                              f"alternating_stances "
                              f"(two lists of n_stance_legs feet); {robot.card_path or robot.name} has none")
         member = np.array([0 if f in robot.alternating_stances[0] else 1 if f in robot.alternating_stances[1]
@@ -212,11 +225,16 @@ class LocomotionEnv(gym.Env):
         """1.0 for each foot of the set that carries the stance of ``step``'s SLIP cycle."""
         return (((self.reference.cycle[step] + self._lead) % 2) == self._stance_set).astype(float)
 
-    def _flight_starts(self, cycle_steps: int) -> np.ndarray:
-        """Flight steps of cycle 0 (φ < π) where the nominal posture with the CoM on the reference
-        keeps every foot above the ground (the apex alone when there is none)."""
+    def _flight_starts(self, cycle_steps: int, posture: np.ndarray | None = None) -> np.ndarray:
+        """Flight steps of cycle 0 (φ < π) where the nominal posture (or ``posture``: then by
+        WIDE_START_CLEARANCE) with the CoM on the reference keeps every foot above the ground (the
+        apex alone when there is none)."""
+        q = self.robot.neutral_q()
+        if posture is not None:
+            q[7:] = posture
+        margin = 0.0 if posture is None else WIDE_START_CLEARANCE
         steps = [k for k in range(cycle_steps) if self.reference.phase[k] < np.pi
-                 and self.sim.foot_clearance(self._posed(self.robot.neutral_q(), self.reference.state[k])) > 0.0]
+                 and self.sim.foot_clearance(self._posed(q, self.reference.state[k])) > margin]
         return np.array(steps if steps else [self._apex_step])
 
     def _stance_starts(self) -> np.ndarray:
@@ -342,6 +360,8 @@ class LocomotionEnv(gym.Env):
         noise = max(self.config.reset_noise, WIDE_START_NOISE) if wide else self.config.reset_noise
         for _ in range(WIDE_START_DRAWS if wide else 1):
             q = robot.neutral_q()
+            if self.config.start == "stride":  # the posture of the leading side
+                q[7:] = self._stride_postures[self._lead if lead is None else lead]
             q[7:] += rng.uniform(-noise, noise, robot.n_joints)
             v = np.zeros(model.nv)
             v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0

@@ -83,6 +83,10 @@ class Robot:
     """The two foot sets that carry alternate SLIP stances in the template's gait (card field
     ``alternating_stances``; Bolt: one leg each, a run; Solo: the diagonal pairs, a trot), read by the
     env's gait clock and stance-leg reward; None when the card names none."""
+    stride_posture: np.ndarray | None = None
+    """Joint angles [rad], URDF order, of the stride start (card field ``stride_posture``, joints not
+    named take the nominal posture): mid-flight before a stance of the first alternating set, its
+    legs tucked forward to land, the other set's trailing after its push-off; None when the card names none."""
     mass: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -191,6 +195,12 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
     if unknown:
         raise RobotError(f"nominal_posture{where} names joints not in the URDF: {sorted(unknown)}")
     nominal = np.array([float(posture.get(j, 0.0)) for j in joint_names])
+    stride = None
+    if card.get("stride_posture") is not None:
+        given = card["stride_posture"]
+        if not isinstance(given, dict) or set(given) - set(joint_names):
+            raise RobotError(f"stride_posture{where} must map joints of the URDF to angles, got {given!r}")
+        stride = np.array([float(given.get(j, posture.get(j, 0.0))) for j in joint_names])
     r0 = float(card["r0"])
     if not r0 > 0:
         raise RobotError(f"r0{where} must be positive, got {card['r0']!r}")
@@ -229,6 +239,7 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         card_path=card_path,
         pd=pd,
         alternating_stances=stances,
+        stride_posture=stride,
     )
 
 

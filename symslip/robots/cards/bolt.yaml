@@ -20,4 +20,9 @@ nominal_posture:              # joint angles [rad], URDF order; feet clear the g
   FR_HAA: 0.0
   FR_HFE: 0.5
   FR_KFE: -1.0
+stride_posture:               # start "stride": FL tucked forward to land, FR trailing after its push-off
+  FL_HFE: -0.4                # (the foot 0.25 m ahead of the hip, 0.08 m below it)
+  FL_KFE: -1.75
+  FR_HFE: 0.8                 # (the foot 0.10 m behind the hip, 0.34 m below it)
+  FR_KFE: -1.0
 speeds: [1.05, 2.10]          # target forward speeds [m/s]
