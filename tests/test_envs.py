@@ -288,17 +288,21 @@ def test_stride_starts_take_the_cards_posture_for_the_leading_side():
     u = env.unwrapped
     posture = u.robot.stride_posture
     assert posture is not None and not np.allclose(posture, u.robot.nominal_posture)
-    seen = set()
+    seen, fractions = set(), []
     for seed in range(12):
         env.reset(seed=seed)
         q, _ = u.sim.get_state()
         carrying = u.carrying(u._start_step)
         # FL_FOOT carries with lead 0: the card's posture; FR_FOOT: its sagittal mirror (HAA negated, legs swapped)
-        expected = posture if carrying[0] else np.r_[-posture[3], posture[4:6], -posture[0], posture[1:3]]
-        assert np.abs(q[7:] - expected).max() <= u.config.reset_noise + 1e-12
+        full = posture if carrying[0] else np.r_[-posture[3], posture[4:6], -posture[0], posture[1:3]]
+        nominal = u.robot.nominal_posture
+        lam = np.dot(q[7:] - nominal, full - nominal) / np.dot(full - nominal, full - nominal)
+        assert 0.0 <= lam <= 1.0 + 1e-3  # a fraction of the way from nominal to the stride posture
+        assert np.abs(q[7:] - (nominal + lam * (full - nominal))).max() <= 2 * u.config.reset_noise
+        fractions.append(lam)
         assert u.sim.contacts().sum() == 0 and u.reference.phase[u._start_step] < np.pi
         seen.add(int(carrying[0]))
-    assert seen == {0, 1}
+    assert seen == {0, 1} and max(fractions) > 0.7 and min(fractions) < 0.3
     env.close()
     with pytest.raises(ValueError, match="stride_posture"):
         make_env("solo", speed=SPEEDS["solo"], start="stride")

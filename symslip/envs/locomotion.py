@@ -21,7 +21,8 @@ cycle 0 with the carrying set's feet on the ground where the SLIP leg puts its f
 legs in a random swing posture (:meth:`LocomotionEnv._stance_state`); or in flight in the card's
 ``stride_posture`` (``start="stride"``): the carrying set tucked forward to land, the other set
 trailing after its push-off, mirrored for the other leading side, so that the first touch-down is
-the hand-over from one stance set to the other that every later stride repeats.
+the hand-over from one stance set to the other that every later stride repeats; each start lies a
+uniformly drawn fraction λ of the way from the nominal posture (λ = 0: a flight start) to it.
 ``reference="feasible"`` replaces the paper's SLIP orbit (k_rel = 10.7, apex 1.05 r0) by the member
 of the orbit family at the same speed whose stance force per leg is closest to what the legs'
 actuators can give (:func:`symslip.slip.feasible_reference_params`), a deviation from the paper;
@@ -188,7 +189,7 @@ class LocomotionEnv(gym.Env):
             other = np.empty(self.robot.n_joints)
             other[perm] = sign * self.robot.stride_posture
             self._stride_postures = (self.robot.stride_posture, other)
-            self._start_steps = self._flight_starts(cycle_steps, self.robot.stride_posture)
+            self._start_steps = np.intersect1d(self._start_steps, self._flight_starts(cycle_steps, self.robot.stride_posture))
         if start == "stance":
             self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
             chains = [self._leg_chain(f) for f in self._feet]
@@ -360,8 +361,8 @@ class LocomotionEnv(gym.Env):
         noise = max(self.config.reset_noise, WIDE_START_NOISE) if wide else self.config.reset_noise
         for _ in range(WIDE_START_DRAWS if wide else 1):
             q = robot.neutral_q()
-            if self.config.start == "stride":  # the posture of the leading side
-                q[7:] = self._stride_postures[self._lead if lead is None else lead]
+            if self.config.start == "stride":  # the leading side's, from nominal (λ = 0) to the card's (λ = 1)
+                q[7:] += rng.uniform() * (self._stride_postures[self._lead if lead is None else lead] - q[7:])
             q[7:] += rng.uniform(-noise, noise, robot.n_joints)
             v = np.zeros(model.nv)
             v[6:] = rng.uniform(-noise, noise, robot.n_joints) * 10.0
