@@ -701,3 +701,35 @@ def test_failing_env_in_a_worker_is_named_and_no_worker_is_left(tmp_path):
         workers.reset([0, 1, 2], [0, 1, 2])
     workers.close()
     assert mp.active_children() == []
+
+
+def test_task_settings_reach_the_envs_in_and_out_of_workers():
+    """set_task(stance_bound=...) (the stance bound's curriculum) switches the bound of every env,
+    in the learner's process and in a worker: a zero-action hop ends by the stance rule only with it on."""
+    from symslip.envs import make_env
+    from symslip.sac import EnvWorkers
+    from symslip.sac.workers import LocalEnvs
+
+    def make():
+        return make_env("bolt", action="pd", epsilon=10.0, stance_bound=True)
+
+    def hop_length(envs, steps=300) -> int:
+        envs.reset([0], [0])
+        for t in range(steps):
+            envs.step_async(np.zeros((1, 6), np.float32))
+            if envs.step_wait()[2][0]:
+                return t + 1
+        return steps
+
+    local, workers = LocalEnvs([make()]), EnvWorkers(make, 1, 1)
+    try:
+        for envs in (local, workers):
+            on = hop_length(envs)
+            envs.set_task(stance_bound=False)
+            off = hop_length(envs)
+            envs.set_task(stance_bound=True)
+            assert on < off == 300 and hop_length(envs) == on
+    finally:
+        local.close(), workers.close()
+    with pytest.raises(ValueError, match="stance_bound_from"):
+        SACConfig(stance_bound_from=1000)  # a curriculum for a stance bound that is off

@@ -160,6 +160,7 @@ class LocomotionEnv(gym.Env):
             self.symmetry = Symmetry(rs.group, layout, self.symmetry.action_layout, rs.rejected)
         self._group = rs.group
         self._lead = 0
+        self._stance_bound = bool(stance_bound)  # switched by set_stance_bound (a curriculum)
         self.layout = self.symmetry.obs_layout
         self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
         self.model = self.sim.model
@@ -319,6 +320,12 @@ class LocomotionEnv(gym.Env):
         """Rescale the bound (e.g. a curriculum); takes effect at the next check."""
         self.bound = make_bound(self.config.bound, self.reference, epsilon)
 
+    def set_stance_bound(self, on: bool) -> None:
+        """Switch the stance bound (its curriculum); takes effect at the next step."""
+        if on and self._stance_set is None:
+            raise ValueError("set_stance_bound(True) needs an env built with a gait lever (e.g. stance_bound=True)")
+        self._stance_bound = bool(on)
+
     # ------------------------------------------------------------------ state and observation
     def _centroidal(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM state s_G = [x, y, z, ẋ, ẏ, ż] (world), base-frame momentum h_G and R_B."""
@@ -456,7 +463,7 @@ class LocomotionEnv(gym.Env):
             off_down = float((1.0 - carrying) @ contacts)  # the off set's feet on the ground
             if self.config.stance_reward > 0:
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
-            if self.config.stance_bound and self.reference.in_stance[self._step] and off_down > 0:
+            if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
         reward = float(r_P) if inside else 0.0
         terminated = not inside

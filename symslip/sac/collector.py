@@ -101,9 +101,10 @@ class Collector:
         self.next_episode = next_episode
         self._start(list(range(len(self))))
 
-    def set_epsilon(self, epsilon: float) -> None:
-        """Rescale every env's bound (``env.unwrapped.set_epsilon``), in time for the next step."""
-        self.envs.set_epsilon(epsilon)
+    def set_task(self, **settings) -> None:
+        """Change every env's task (``env.unwrapped.set_<name>(value)`` per setting, e.g. the bound's
+        ``epsilon``), in time for the next step."""
+        self.envs.set_task(**settings)
 
     def epsilon_noise(self) -> torch.Tensor:
         """ε for every env: torch's N(0, 1) (white) or each env's colored-noise process (pink)."""

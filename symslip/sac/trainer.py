@@ -334,12 +334,16 @@ class Trainer:
             if self.checkpoint_path is None:
                 self._save()
             self._restart()
-            eps_now, stop = None, "steps"
+            eps_now, rule_now, stop = None, None, "steps"
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
                 if eps is not None and eps != eps_now:  # constant once the curriculum has ended
-                    collector.set_epsilon(eps)
+                    collector.set_task(epsilon=eps)
                     eps_now = eps
+                rule = self.step >= cfg.stance_bound_from
+                if cfg.stance_bound_from and rule != rule_now:  # the stance bound's curriculum: on from then
+                    collector.set_task(stance_bound=rule)
+                    rule_now = rule
                 if self.step < cfg.warmup_steps:
                     actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
                 else:

@@ -1,6 +1,6 @@
 """Where the collector's envs live: in the learner process (:class:`LocalEnvs`) or in worker processes
 (:class:`EnvWorkers`), behind one interface: ``reset(indices, seeds)``, ``step_async(actions)`` /
-``step_wait()``, ``set_epsilon(epsilon)``, ``close()``.
+``step_wait()``, ``set_task(**settings)``, ``close()``.
 
 Workers only build, reset (with the seeds the learner sends) and step their envs, in lock-step with
 the learner: one command, one reply. Actions, exploration noise, episode numbers and seeds stay in
@@ -70,10 +70,12 @@ class LocalEnvs:
             obs[k], reward[k], terminated[k], truncated[k], _ = env.step(actions[k])
         return obs, reward, terminated, truncated
 
-    def set_epsilon(self, epsilon: float) -> None:
+    def set_task(self, **settings) -> None:
+        """Call ``env.unwrapped.set_<name>(value)`` on every env for each setting (e.g. ``epsilon=0.9``)."""
         for k, env in enumerate(self.envs):
             self.current = k
-            env.unwrapped.set_epsilon(epsilon)
+            for name, value in settings.items():
+                getattr(env.unwrapped, f"set_{name}")(value)
 
     def close(self) -> None:
         for env in self.envs:
@@ -98,12 +100,12 @@ def _work(w: int, indices: range, make_env: Callable[[], gym.Env], conn: Connect
         local = LocalEnvs(envs)
         conn.send(("ok", (local.observation_space, local.action_space)))
         while True:
-            cmd, data, epsilon = conn.recv()
+            cmd, data, task = conn.recv()
             if cmd == "close":
                 break
-            if epsilon is not None:
-                what = "set_epsilon"
-                local.set_epsilon(epsilon)
+            if task:
+                what = "set_task"
+                local.set_task(**task)
             what = cmd
             if cmd == "step":
                 local.step_async(data)
@@ -141,7 +143,7 @@ class EnvWorkers:
         self.owner = np.repeat(np.arange(n_workers), [len(s) for s in self.slices])  # env index -> worker
         self.conns: list[Connection] = []
         self.procs: list[mp.process.BaseProcess] = []
-        self._epsilon: list[float | None] = [None] * n_workers  # sent with each worker's next command
+        self._task: list[dict] = [{} for _ in range(n_workers)]  # task settings sent with each worker's next command
         self._closed = False
         ctx = mp.get_context("fork")
         try:
@@ -169,10 +171,10 @@ class EnvWorkers:
 
     def _send(self, w: int, cmd: str, data: object) -> None:
         try:
-            self.conns[w].send((cmd, data, self._epsilon[w]))
+            self.conns[w].send((cmd, data, self._task[w]))
         except OSError:
             raise self._died(w) from None
-        self._epsilon[w] = None
+        self._task[w] = {}
 
     def _gather(self, workers: Sequence[int]) -> list:
         """The replies of ``workers``, in order, after all have answered; EnvWorkerError naming the
@@ -210,9 +212,9 @@ class EnvWorkers:
         """The step sent by :meth:`step_async`, all envs in env order."""
         return tuple(np.concatenate(part) for part in zip(*self._gather(range(len(self.slices)))))
 
-    def set_epsilon(self, epsilon: float) -> None:
-        """Every worker sets its envs' bound ε before its next command."""
-        self._epsilon = [float(epsilon)] * len(self.slices)
+    def set_task(self, **settings) -> None:
+        """Every worker applies ``settings`` to its envs (as :meth:`LocalEnvs.set_task`) before its next command."""
+        self._task = [{**t, **settings} for t in self._task]
 
     def close(self) -> None:
         """Stop the workers (they close their envs); safe to call twice and after a failure."""
