@@ -40,6 +40,25 @@ def _cells(rows: list[dict]) -> dict[tuple, dict[tuple, list[dict]]]:
     return cells
 
 
+def _bound_pairs(rows: list[dict]):
+    """(cell, symmetry, SLIP-bound trials, constant-bound trials) wherever both bounds were run."""
+    for cell, variants in sorted(_cells(rows).items()):
+        for sym in ("none", *SYMMETRIC):
+            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
+            if slip and const:
+                yield cell, sym, slip, const
+
+
+def _symmetry_pairs(rows: list[dict]):
+    """(cell, bound, symmetric variant, its trials, ``none``'s trials) wherever both were run."""
+    for cell, variants in sorted(_cells(rows).items()):
+        for bound in ("slip", "const"):
+            base = variants.get((bound, "none"))
+            for sym in SYMMETRIC:
+                if base and variants.get((bound, sym)):
+                    yield cell, bound, sym, variants[(bound, sym)], base
+
+
 def _median_steps(trials: list[dict]) -> float:
     """Median env steps to the target over the seeds, an unreached seed counting as infinite."""
     return float(np.median([np.inf if t["steps_to"] is None else t["steps_to"] for t in trials]))
@@ -80,23 +99,16 @@ def symmetry_survives_better(rows: list[dict]) -> dict:
     evaluation length is at least ``none``'s."""
     claim = "Exploiting symmetry gives higher and faster survival in every variant"
     checks, evidence = [], []
-    for cell, variants in sorted(_cells(rows).items()):
-        for bound in ("slip", "const"):
-            base = variants.get((bound, "none"))
-            for sym in SYMMETRIC:
-                other = variants.get((bound, sym))
-                if not base or not other:
-                    continue
-                if _share(other) == _share(base) == 0:  # neither reached it: survival is the longest evaluation
-                    b_sym, b_none = _mean(other, "best_eval_length"), _mean(base, "best_eval_length")
-                    checks.append(bool(b_sym >= b_none))
-                    evidence.append(f"{_cell_name(cell)} {bound}: neither reached the target; mean best evaluation "
-                                    f"{sym} {b_sym:.0f} vs none {b_none:.0f} steps")
-                    continue
-                ok = _share(other) >= _share(base) and _median_steps(other) <= _median_steps(base)
-                checks.append(ok)
-                evidence.append(f"{_cell_name(cell)} {bound}: {sym} {_reached(other)} reached, median "
-                                f"{_k(_median_steps(other))} vs none {_reached(base)}, {_k(_median_steps(base))}")
+    for cell, bound, sym, other, base in _symmetry_pairs(rows):
+        if _share(other) == _share(base) == 0:  # neither reached it: survival is the longest evaluation
+            b_sym, b_none = _mean(other, "best_eval_length"), _mean(base, "best_eval_length")
+            checks.append(bool(b_sym >= b_none))
+            evidence.append(f"{_cell_name(cell)} {bound}: neither reached the target; mean best evaluation "
+                            f"{sym} {b_sym:.0f} vs none {b_none:.0f} steps")
+            continue
+        checks.append(_share(other) >= _share(base) and _median_steps(other) <= _median_steps(base))
+        evidence.append(f"{_cell_name(cell)} {bound}: {sym} {_reached(other)} reached, median "
+                        f"{_k(_median_steps(other))} vs none {_reached(base)}, {_k(_median_steps(base))}")
     return _verdict(checks, evidence, claim, "no cell has both `none` and a symmetric variant under one bound")
 
 
@@ -106,24 +118,18 @@ def symmetry_cuts_bolt_samples(rows: list[dict]) -> dict:
     ``none`` against a reached symmetric median agrees)."""
     claim = "For Bolt, symmetry reduces the sample complexity considerably"
     checks, evidence = [], []
-    for cell, variants in sorted(_cells(rows).items()):
+    for cell, bound, sym, other, base in _symmetry_pairs(rows):
         if cell[0] != "bolt":
             continue
-        for bound in ("slip", "const"):
-            base = variants.get((bound, "none"))
-            for sym in SYMMETRIC:
-                other = variants.get((bound, sym))
-                if not base or not other:
-                    continue
-                m_sym, m_none = _median_steps(other), _median_steps(base)
-                if not np.isfinite(m_sym) and not np.isfinite(m_none):
-                    evidence.append(f"{_cell_name(cell)} {bound}: neither {sym} nor none reached the target in half "
-                                    f"the seeds")
-                    continue
-                checks.append(bool(m_sym <= CONSIDERABLY * m_none))
-                ratio = m_sym / m_none if np.isfinite(m_none) and np.isfinite(m_sym) else None
-                evidence.append(f"{_cell_name(cell)} {bound}: {sym} median {_k(m_sym)} vs none {_k(m_none)}"
-                                + (f" (×{ratio:.2f})" if ratio is not None else ""))
+        m_sym, m_none = _median_steps(other), _median_steps(base)
+        if not np.isfinite(m_sym) and not np.isfinite(m_none):
+            evidence.append(f"{_cell_name(cell)} {bound}: neither {sym} nor none reached the target in half "
+                            f"the seeds")
+            continue
+        checks.append(bool(m_sym <= CONSIDERABLY * m_none))
+        ratio = m_sym / m_none if np.isfinite(m_none) and np.isfinite(m_sym) else None
+        evidence.append(f"{_cell_name(cell)} {bound}: {sym} median {_k(m_sym)} vs none {_k(m_none)}"
+                        + (f" (×{ratio:.2f})" if ratio is not None else ""))
     return _verdict(checks, evidence, claim, "no Bolt cell where `none` or a symmetric variant reached the target "
                     "in half its seeds" if evidence else "no Bolt cell with `none` and a symmetric variant")
 
@@ -134,18 +140,14 @@ def without_slip_similar_or_better(rows: list[dict]) -> dict:
     length ≥ the SLIP's / SIMILAR, its mean CoT ≤ SIMILAR × the SLIP's."""
     claim = "Without SLIP, sample complexity, robustness and CoT are similar or better"
     checks, evidence = [], []
-    for cell, variants in sorted(_cells(rows).items()):
-        for sym in ("none", *SYMMETRIC):
-            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
-            if not slip or not const:
-                continue
-            ms, mc = _median_steps(slip), _median_steps(const)
-            ls, lc = _mean(slip, "eval_length"), _mean(const, "eval_length")
-            cs, cc = _mean(slip, "cost_of_transport"), _mean(const, "cost_of_transport")
-            ok = mc <= SIMILAR * ms and lc >= ls / SIMILAR and (not np.isfinite(cs) or cc <= SIMILAR * cs)
-            checks.append(bool(ok))
-            evidence.append(f"{_cell_name(cell)} {sym}: const/slip median steps {_k(mc)}/{_k(ms)}, fresh episode "
-                            f"length {lc:.0f}/{ls:.0f}, CoT {cc:.2f}/{cs:.2f}")
+    for cell, sym, slip, const in _bound_pairs(rows):
+        ms, mc = _median_steps(slip), _median_steps(const)
+        ls, lc = _mean(slip, "eval_length"), _mean(const, "eval_length")
+        cs, cc = _mean(slip, "cost_of_transport"), _mean(const, "cost_of_transport")
+        ok = mc <= SIMILAR * ms and lc >= ls / SIMILAR and (not np.isfinite(cs) or cc <= SIMILAR * cs)
+        checks.append(bool(ok))
+        evidence.append(f"{_cell_name(cell)} {sym}: const/slip median steps {_k(mc)}/{_k(ms)}, fresh episode "
+                        f"length {lc:.0f}/{ls:.0f}, CoT {cc:.2f}/{cs:.2f}")
     return _verdict(checks, evidence, claim, "no cell and symmetry with both bounds")
 
 
@@ -156,19 +158,15 @@ def without_slip_unnatural(rows: list[dict]) -> dict:
     SLIP bound's."""
     claim = "Without SLIP, gaits are unnatural: aperiodic, short rapid steps with nearly extended legs"
     checks, evidence = [], []
-    for cell, variants in sorted(_cells(rows).items()):
-        for sym in ("none", *SYMMETRIC):
-            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
-            if not slip or not const:
-                continue
-            vals = {k: (_mean(const, k), _mean(slip, k)) for k in ("periodicity_own_z", "stride_period", "com_height")}
-            if any(not np.isfinite(v) for pair in vals.values() for v in pair):
-                evidence.append(f"{_cell_name(cell)} {sym}: a rollout too short for the stride or periodicity")
-                continue
-            (pc, ps), (sc, ss), (hc, hs) = vals.values()
-            checks.append(bool(pc < ps and sc < ss and hc > hs))
-            evidence.append(f"{_cell_name(cell)} {sym}: const/slip periodicity {pc:.2f}/{ps:.2f}, stride "
-                            f"{sc:.3f}/{ss:.3f} s, CoM height {hc:.3f}/{hs:.3f} m")
+    for cell, sym, slip, const in _bound_pairs(rows):
+        vals = {k: (_mean(const, k), _mean(slip, k)) for k in ("periodicity_own_z", "stride_period", "com_height")}
+        if any(not np.isfinite(v) for pair in vals.values() for v in pair):
+            evidence.append(f"{_cell_name(cell)} {sym}: a rollout too short for the stride or periodicity")
+            continue
+        (pc, ps), (sc, ss), (hc, hs) = vals.values()
+        checks.append(bool(pc < ps and sc < ss and hc > hs))
+        evidence.append(f"{_cell_name(cell)} {sym}: const/slip periodicity {pc:.2f}/{ps:.2f}, stride "
+                        f"{sc:.3f}/{ss:.3f} s, CoM height {hc:.3f}/{hs:.3f} m")
     return _verdict(checks, evidence, claim, "no cell and symmetry with both bounds and long enough rollouts"
                     + (f" ({'; '.join(evidence)})" if evidence else ""))
 
@@ -199,22 +197,18 @@ def slip_spreads_less(rows: list[dict]) -> dict:
     SLIP bound's std is the smaller in more than half of the compared properties."""
     claim = "With SLIP, gait properties (limb coordination, CoM trajectory) vary less across seeds"
     smaller, compared, evidence = 0, 0, []
-    for cell, variants in sorted(_cells(rows).items()):
-        for sym in ("none", *SYMMETRIC):
-            slip, const = variants.get(("slip", sym)), variants.get(("const", sym))
-            if not slip or not const:
+    for cell, sym, slip, const in _bound_pairs(rows):
+        parts = []
+        for key in SPREAD_PROPERTIES:
+            s = [t["gait"][key] for t in slip if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
+            c = [t["gait"][key] for t in const if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
+            if len(s) < 2 or len(c) < 2:
                 continue
-            parts = []
-            for key in SPREAD_PROPERTIES:
-                s = [t["gait"][key] for t in slip if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
-                c = [t["gait"][key] for t in const if t["gait"].get(key) is not None and np.isfinite(t["gait"][key])]
-                if len(s) < 2 or len(c) < 2:
-                    continue
-                compared += 1
-                smaller += float(np.std(s)) < float(np.std(c))
-                parts.append(f"{key} {np.std(s):.3g}/{np.std(c):.3g}")
-            if parts:
-                evidence.append(f"{_cell_name(cell)} {sym} (std slip/const): " + ", ".join(parts))
+            compared += 1
+            smaller += float(np.std(s)) < float(np.std(c))
+            parts.append(f"{key} {np.std(s):.3g}/{np.std(c):.3g}")
+        if parts:
+            evidence.append(f"{_cell_name(cell)} {sym} (std slip/const): " + ", ".join(parts))
     if not compared:
         return {"claim": claim, "verdict": "not measurable",
                 "evidence": "no cell and symmetry with 2 measured seeds under each bound"}
