@@ -390,3 +390,21 @@ def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):
     assert abs(frames[3, 24:][tile].astype(int)[..., 0] - frames[3, 24:][tile][..., 1]).mean() < 10  # greyed
     with pytest.raises(FileNotFoundError, match="no seed\\*/summary.json"):
         gs.parse_group(f"empty={tmp_path / 'nothing'}")
+
+
+def test_episode_trace_follows_an_episode_to_its_end(tmp_path):
+    """The committed Bolt stance-bound policy: its trace ends where evaluate() says, with its reason."""
+    import csv as _csv
+
+    from symslip.analysis.evaluate import evaluate
+
+    trace = load_experiment("episode_trace")
+    run = ROOT / "experiments/results/gaits/bolt_1.05/gait_sbound/seed0"
+    tr = trace.trace(run, episode=0)
+    result = evaluate(run, episodes=1)
+    assert len(tr["rows"]) == result["episode_lengths"][0] < 1000
+    assert tr["end"] == next(iter(result["end_reasons"]))
+    png = trace.plot(tr, tmp_path / "trace.png")
+    rows = list(_csv.DictReader(open(trace.write_csv(tr, tmp_path / "trace.csv"))))
+    assert png.stat().st_size > 10_000 and len(rows) == len(tr["rows"])
+    assert {int(r["contact_FR_FOOT"]) for r in rows} == {0}  # the other leg never lands (README, Gaits)
