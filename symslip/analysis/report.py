@@ -7,6 +7,7 @@ folders) and writes ``EXPERIMENT_DIR/report/`` with PNG figures and ``README.md`
 from __future__ import annotations
 
 import json
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -245,9 +246,11 @@ def plot_curves_across_seeds(trials: list[dict], out: Path) -> list[Path]:
                     ys = np.where(np.isnan(ys) & (grid > 0), np.nan, ys)
                     held = np.array([np.where(grid > c[col][-1] * scale, c[2][-1], y) for c, y in zip(have, ys)])
                     ax = axes[row, col]
-                    ax.plot(grid, np.nanmean(held, 0), color=colour,
-                            label=f"{_label(variant)} (n={len(have)})" if row == col == 0 else None)
-                    ax.fill_between(grid, np.nanmin(held, 0), np.nanmax(held, 0), color=colour, alpha=0.15)
+                    with warnings.catch_warnings():  # before a variant's first value every seed is NaN: a gap
+                        warnings.simplefilter("ignore", RuntimeWarning)
+                        mean, low, high = np.nanmean(held, 0), np.nanmin(held, 0), np.nanmax(held, 0)
+                    ax.plot(grid, mean, color=colour, label=f"{_label(variant)} (n={len(have)})" if row == col == 0 else None)
+                    ax.fill_between(grid, low, high, color=colour, alpha=0.15)
         for row, name in enumerate(("training return (10 episodes)", "deterministic eval length [steps]")):
             for col, x in enumerate(("env steps", "wall-clock [min]")):
                 axes[row, col].set(xlabel=x, ylabel=name)
