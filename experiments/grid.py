@@ -14,7 +14,6 @@ are listed at the end, with their error, not silently dropped.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -63,9 +62,9 @@ def trial_config(spec: dict) -> SACConfig:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    from symslip.sac.checkpoint import atomic_write
+
+    atomic_write(path, lambda f: f.write((json.dumps(data, indent=2) + "\n").encode()))
 
 
 def run_trial(spec: dict, node_id: str | None = None) -> dict:
@@ -73,6 +72,7 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
     ``eval.json``; returns the evaluation metrics. ``node_id``: the Ray node it runs on (recorded)."""
     import torch
 
+    from symslip.analysis.curves import eval_rows
     from symslip.analysis.evaluate import evaluate
     from symslip.sac.checkpoint import latest_checkpoint
     from symslip.sac.trainer import Trainer
@@ -88,7 +88,7 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
         trainer = Trainer(config, run_dir, resume=resume)
         start = trainer.step
         trainer.run(progress=False)
-        evals = [row["length"] for row in _eval_rows(run_dir)]
+        evals = eval_rows(run_dir)["length"].tolist()
         _write_json(run_dir / TRIAL_RECORD, {
             "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
             "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
@@ -99,11 +99,6 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
     _write_json(done, metrics)
     (run_dir / "error.txt").unlink(missing_ok=True)  # an earlier session's crash, now resumed past
     return metrics
-
-
-def _eval_rows(run_dir: Path) -> list[dict]:
-    with open(run_dir / "eval.csv") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def _tune_trainable(config: dict):

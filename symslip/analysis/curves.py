@@ -1,4 +1,5 @@
-"""Training curves (episode return and length against env steps) from a run's metrics.csv."""
+"""Training curves (episode return and length against env steps) from a run's metrics.csv, and its
+periodic deterministic evaluations from eval.csv."""
 from __future__ import annotations
 
 import csv
@@ -12,6 +13,14 @@ def episode_rows(metrics_csv: Path) -> dict[str, np.ndarray]:
     with open(metrics_csv, newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["return"] != ""]
     return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "return", "length")}
+
+
+def eval_rows(run: Path) -> dict[str, np.ndarray]:
+    """step, wall_s and length of a run's periodic deterministic evaluations (RUN/eval.csv); empty
+    arrays when it has none."""
+    path = Path(run) / "eval.csv"
+    rows = np.genfromtxt(path, delimiter=",", names=True, ndmin=1) if path.is_file() else np.zeros(0)
+    return {k: rows[k].astype(float) if rows.size else np.zeros(0) for k in ("step", "wall_s", "length")}
 
 
 def plot_curves(metrics_csv: Path, out: Path, window: int = 20) -> Path:
@@ -31,12 +40,10 @@ def plot_curves(metrics_csv: Path, out: Path, window: int = 20) -> Path:
             ax.legend(loc="lower right")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    evals = Path(metrics_csv).with_name("eval.csv")
-    if evals.is_file():  # the trainer's periodic deterministic evaluation, when it ran one
-        rows = np.genfromtxt(evals, delimiter=",", names=True, ndmin=1)
-        if rows.size:
-            axes[1].plot(rows["step"], rows["length"], "k.-", lw=1, label="deterministic eval")
-            axes[1].legend(loc="upper left")
+    evals = eval_rows(Path(metrics_csv).parent)
+    if len(evals["step"]):  # the trainer's periodic deterministic evaluation, when it ran one
+        axes[1].plot(evals["step"], evals["length"], "k.-", lw=1, label="deterministic eval")
+        axes[1].legend(loc="upper left")
     axes[-1].set_xlabel("env steps")
     axes[0].set_title(Path(metrics_csv).parent.name)
     fig.tight_layout()

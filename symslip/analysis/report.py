@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from symslip.analysis.curves import episode_rows
+from symslip.analysis.curves import episode_rows, eval_rows
 from symslip.analysis.evaluate import episode_gait, load_actor, new_record, policy_file, record_step
 from symslip.analysis.claims import check_claims
 from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, across_seeds, cost_of_transport, own_periodicity,
@@ -130,16 +130,6 @@ STOP_LENGTH = 1000
 """The target of the time-to-run figures: a mean deterministic evaluation of this many steps."""
 
 
-def eval_rows(run: Path) -> dict[str, np.ndarray]:
-    """A run's periodic deterministic evaluations (eval.csv: step, wall_s, length, ...); empty arrays without."""
-    path = Path(run) / "eval.csv"
-    if not path.is_file():
-        return {"step": np.zeros(0), "wall_s": np.zeros(0), "length": np.zeros(0)}
-    rows = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
-    return {k: np.atleast_1d(rows[k]).astype(float) for k in ("step", "wall_s", "length")} if rows.size else \
-        {"step": np.zeros(0), "wall_s": np.zeros(0), "length": np.zeros(0)}
-
-
 def _load_trials(exp_dir: Path) -> list[dict]:
     trials = []
     for cfg in sorted((exp_dir / "trials").glob("*/config.json")):
@@ -176,22 +166,21 @@ def trial_summary(trial: dict, gait: dict | None, target: int = STOP_LENGTH) -> 
             "cost_of_transport": final.get("cost_of_transport", gait.get("cost_of_transport")), "gait": gait}
 
 
-def _on_grid(ep: dict, key: str, grid: np.ndarray, window: int = 10) -> np.ndarray:
-    """Running mean over ``window`` episodes, sampled (last value so far) at env-step ``grid``."""
-    if len(ep["step"]) == 0:
-        return np.full(len(grid), np.nan)
-    vals = np.convolve(ep[key], np.ones(window) / window, mode="full")[: len(ep[key])]
-    vals /= np.minimum(np.arange(1, len(vals) + 1), window) / window
-    idx = np.searchsorted(ep["step"], grid, side="right") - 1
-    return np.where(idx >= 0, vals[np.clip(idx, 0, None)], np.nan)
-
-
 def _held(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """y sampled at ``grid`` as the last value at or before each point (NaN before the first x)."""
     if len(x) == 0:
         return np.full(len(grid), np.nan)
     idx = np.searchsorted(x, grid, side="right") - 1
     return np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
+
+
+def _on_grid(ep: dict, key: str, grid: np.ndarray, window: int = 10) -> np.ndarray:
+    """Running mean over ``window`` episodes, sampled (last value so far) at env-step ``grid``."""
+    if len(ep["step"]) == 0:
+        return np.full(len(grid), np.nan)
+    vals = np.convolve(ep[key], np.ones(window) / window, mode="full")[: len(ep[key])]
+    vals /= np.minimum(np.arange(1, len(vals) + 1), window) / window
+    return _held(ep["step"], vals, grid)
 
 
 def _label(variant: tuple) -> str:
@@ -243,7 +232,6 @@ def plot_curves_across_seeds(trials: list[dict], out: Path) -> list[Path]:
                     top = max(float(c[col][-1]) for c in have) * scale
                     grid = np.linspace(0.0, top, 300)
                     ys = np.array([_held(c[col] * scale, c[2], grid) for c in have])
-                    ys = np.where(np.isnan(ys) & (grid > 0), np.nan, ys)
                     held = np.array([np.where(grid > c[col][-1] * scale, c[2][-1], y) for c, y in zip(have, ys)])
                     ax = axes[row, col]
                     with warnings.catch_warnings():  # before a variant's first value every seed is NaN: a gap

@@ -179,8 +179,12 @@ class LocomotionEnv(gym.Env):
         cycle_steps = max(1, int(round(period / self.dt)))
         self._apex_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
         self._start_step = self._apex_step
-        self._start_steps = {"apex": lambda: np.array([self._apex_step]), "stance": self._stance_starts}.get(
-            start, lambda: self._flight_starts(cycle_steps))()
+        if start == "apex":
+            self._start_steps = np.array([self._apex_step])
+        elif start == "stance":
+            self._start_steps = self._stance_starts()
+        else:
+            self._start_steps = self._flight_starts(cycle_steps)
         if start == "stride":
             if self.robot.stride_posture is None:
                 raise ValueError(f"start 'stride' needs the robot card field stride_posture (joint angles of a "
@@ -277,11 +281,11 @@ class LocomotionEnv(gym.Env):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             err, dq = 0.0, np.zeros(model.nv)
-            for foot in np.flatnonzero(stance):
-                frame, dofs = self._feet[foot], self._leg_dofs[foot]
-                top = data.oMi[self._leg_tops[foot]].translation  # the leg's first joint: its hip
+            for f in np.flatnonzero(stance):
+                frame, dofs = self._feet[f], self._leg_dofs[f]
+                hip = data.oMi[self._leg_tops[f]].translation  # the leg's first joint
                 foot = data.oMf[frame].translation
-                e = np.array([top[0] + offset[0], foot[1], r]) - foot  # sagittal: legs without abduction reach it
+                e = np.array([hip[0] + offset[0], foot[1], r]) - foot  # sagittal: legs without abduction reach it
                 err = max(err, float(np.linalg.norm(e)))
                 J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, dofs]
                 dq[dofs] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), e)

@@ -200,7 +200,7 @@ def robot_from_card(card: dict, card_path: Path | None = None) -> Robot:
         given = card["stride_posture"]
         if not isinstance(given, dict) or set(given) - set(joint_names):
             raise RobotError(f"stride_posture{where} must map joints of the URDF to angles, got {given!r}")
-        stride = np.array([float(given.get(j, posture.get(j, 0.0))) for j in joint_names])
+        stride = np.array([float(given.get(j, q)) for j, q in zip(joint_names, nominal)])
     r0 = float(card["r0"])
     if not r0 > 0:
         raise RobotError(f"r0{where} must be positive, got {card['r0']!r}")

@@ -13,7 +13,9 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable or belongs to another robot / architecture."""
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
+    """Write ``path`` through ``write(binary file)`` into a temporary file, then rename it into place:
+    a kill at any moment leaves the old file or the new one, never a part."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
         write(f)
@@ -28,8 +30,8 @@ def save_checkpoint(run_dir: Path, state: dict, step: int) -> Path:
     folder = Path(run_dir) / "checkpoints"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"step_{step:010d}.pt"
-    _atomic_write(path, lambda f: torch.save(state, f))
-    _atomic_write(folder / POINTER, lambda f: f.write(path.name.encode()))
+    atomic_write(path, lambda f: torch.save(state, f))
+    atomic_write(folder / POINTER, lambda f: f.write(path.name.encode()))
     for old in folder.glob("step_*.pt"):
         if old != path:
             old.unlink()
@@ -43,7 +45,7 @@ def save_policy(path: Path, meta: dict, config: dict, step: int, actor: torch.nn
 
     state = {"meta": meta, "config": config, "step": step, "actor": actor.state_dict(),
              "plain_actor": export(actor).cpu().state_dict(), **extra}
-    _atomic_write(Path(path), lambda f: torch.save(state, f))
+    atomic_write(Path(path), lambda f: torch.save(state, f))
     return Path(path)
 
 

@@ -36,6 +36,7 @@ class SACConfig:
     start: str = "apex"                   # "apex" (paper) | "flight": a random flight step of the first cycle
                                           # | "wide": ... from a wide random posture (feet clear)
                                           # | "stance": mid-stride, one stance set on the ground
+                                          # | "stride": flight, towards the card's stride_posture
     reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
     clock: str = "none"                   # "none" (paper) | "legs": per-foot stride phases of the alternating stances
     stance_reward: float = 0.0            # w: r_P × (1 − w·share of the off stance set's feet on the ground); 0: paper
