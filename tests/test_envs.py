@@ -124,7 +124,7 @@ def test_same_seed_same_rollout_and_independent_envs():
 
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
-GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5}
+GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5, "leg_reward": 0.5}
 WIDE = {**GAIT, "start": "wide"}
 STANCE = {**GAIT, "start": "stance"}
 STRIDE = {**GAIT, "start": "stride"}
@@ -412,11 +412,44 @@ def test_stance_reward_scales_r_p_by_the_off_sets_ground_contact():
         env.close()
 
 
+def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
+    """r(w) = r(0)·(1 − w + w·kernel), same start and actions; the kernel is 1 where the carrying feet
+    sit on the SLIP leg (a stance start puts them there) and falls as a foot leaves it."""
+    actions = np.random.default_rng(2).uniform(-0.5, 0.5, (60, 6))
+    envs = [make_env("bolt", action="pd", epsilon=10.0, clock="legs", leg_reward=w) for w in (0.0, 0.5)]
+    for env in envs:
+        env.reset(seed=4)
+    kernels = []
+    for a in actions:
+        (_, r0, t0, _, _), (_, r1, t1, _, _) = (env.step(a) for env in envs)
+        q, v = envs[1].sim.get_state()
+        kernel = envs[1].leg_tracking(q, envs[1]._centroidal(q, v)[0][2], envs[1]._step)
+        assert 0.0 <= kernel <= 1.0 and t0 == t1
+        assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
+        kernels.append(kernel)
+        if t0:
+            break
+    assert np.ptp(kernels) > 0.1  # the rollout moved the feet off and onto the SLIP leg
+    stance = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, start="stance")
+    for seed in range(3):
+        stance.reset(seed=seed)
+        q, v = stance.sim.get_state()
+        assert stance.leg_tracking(q, stance._centroidal(q, v)[0][2], stance._step) == pytest.approx(1.0, abs=1e-6)
+    # The SLIP leg in stance reaches the cycle's foot point: its length is r0 − |F| / k.
+    ref = stance.reference
+    legs = np.linalg.norm(stance._slip_legs[ref.in_stance], axis=1)
+    assert legs == pytest.approx(ref.params.r0 - np.linalg.norm(ref.grf[ref.in_stance], axis=1) / ref.params.k, abs=1e-9)
+    for env in (*envs, stance):
+        env.close()
+
+
 def test_gait_lever_errors_are_named(tmp_path):
     with pytest.raises(ValueError, match="unknown clock 'stride'; valid: 'none', 'legs'"):
         make_env("bolt", clock="stride")
     with pytest.raises(ValueError, match="stance_reward"):
         make_env("bolt", stance_reward=2.0)
+    with pytest.raises(ValueError, match="leg_reward must be in"):
+        make_env("bolt", leg_reward=-0.1)
     import yaml
 
     from symslip.robots import RobotError, load_robot

@@ -40,7 +40,11 @@ legs' roles apart. ``stance_reward=w`` multiplies r_P by 1 − w·(share of the 
 ground), the off set being the one not carrying the current cycle's stance: the template's
 ``n_stance_legs`` legs, alternating. ``stance_bound=True`` makes it part of the bound instead: the
 episode ends (violated dimension ``stance_legs``) at a step of the reference's stance where a foot
-of the off set is on the ground.
+of the off set is on the ground. ``leg_reward=w`` multiplies r_P by 1 − w + w·k, k ∈ (0, 1] the
+carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_tracking`): in stance
+on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
+the set that carries the next stance is rewarded for reaching out to land, not only punished for
+touching down out of turn.
 """
 from __future__ import annotations
 
@@ -79,6 +83,7 @@ class LocomotionConfig:
     clock: str = "none"
     stance_reward: float = 0.0
     stance_bound: bool = False
+    leg_reward: float = 0.0
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -93,6 +98,8 @@ WIDE_START_CLEARANCE = 0.005
 """Start "wide": the least foot clearance [m] of a posture (PyBullet reports contacts a little above 0)."""
 STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
+LEG_REWARD_SCALE = 0.25
+"""``leg_reward``: the length scale σ of its foot-tracking kernel, as a fraction of the leg's rest length r0."""
 
 
 def _check_lever(name: str, value: str) -> str:
@@ -111,7 +118,7 @@ class LocomotionEnv(gym.Env):
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
-                 stance_bound: bool = False, render_mode: str | None = None, sim: SimConfig | None = None):
+                 stance_bound: bool = False, leg_reward: float = 0.0, render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -124,6 +131,8 @@ class LocomotionEnv(gym.Env):
             _check_lever(name, value)
         if not 0.0 <= float(stance_reward) <= 1.0:
             raise ValueError(f"stance_reward must be in [0, 1] (0: off, the paper's), got {stance_reward!r}")
+        if not 0.0 <= float(leg_reward) <= 1.0:
+            raise ValueError(f"leg_reward must be in [0, 1] (0: off, the paper's), got {leg_reward!r}")
         apex_height = DEFAULT_APEX_HEIGHT
         if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
             k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
@@ -134,7 +143,7 @@ class LocomotionEnv(gym.Env):
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
-                                       float(stance_reward), bool(stance_bound))
+                                       float(stance_reward), bool(stance_bound), float(leg_reward))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -150,7 +159,7 @@ class LocomotionEnv(gym.Env):
         extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
                  "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
         self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0 or stance_bound or start in ("stance", "stride"):
+        if clock != "none" or stance_reward > 0 or stance_bound or leg_reward > 0 or start in ("stance", "stride"):
             self._stance_set, self._set_swap = self._alternating_stances(rs)
         if clock == "legs":
             extra += [Field("clock_cos", rs.parts.feet), Field("clock_sin", rs.parts.feet)]
@@ -195,12 +204,14 @@ class LocomotionEnv(gym.Env):
             other[perm] = sign * self.robot.stride_posture
             self._stride_postures = (self.robot.stride_posture, other)
             self._start_steps = np.intersect1d(self._start_steps, self._flight_starts(cycle_steps, self.robot.stride_posture))
-        if start == "stance":
+        if start == "stance" or leg_reward > 0:
             self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
             chains = [self._leg_chain(f) for f in self._feet]
             self._leg_dofs = [np.array([self.model.joints[j].idx_v for j in c]) for c in chains]
             self._leg_tops = [c[0] for c in chains]
         self._qd_scale = 1.0 / lim.velocity
+        if leg_reward > 0:
+            self._slip_legs = self._slip_leg_vectors()
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
         """The card's two alternating foot sets as a set index per foot, and per group element whether
@@ -259,6 +270,33 @@ class LocomotionEnv(gym.Env):
     def _leg_chain(self, frame: int) -> list[int]:
         """The joints between the base and a foot frame, from the hip down."""
         return [j for j in self.model.supports[self.model.frames[frame].parent] if self.model.joints[j].idx_v >= 6]
+
+    def _slip_leg_vectors(self) -> np.ndarray:
+        """The SLIP's massless leg at every reference step, foot minus CoM as [x, z]: in stance to the
+        cycle's foot point on the ground; in flight held at the touch-down angle at rest length."""
+        ref, gait = self.reference, self.reference.gait
+        r0, theta = ref.params.r0, gait.touchdown_angle
+        legs = np.tile([r0 * np.sin(theta), -r0 * np.cos(theta)], (ref.n_steps, 1))
+        st = ref.in_stance
+        foot_x = ref.cycle[st] * gait.stride_length + gait.foot_x
+        legs[st] = np.stack([foot_x - ref.state[st, 0], -ref.state[st, 2]], axis=1)
+        return legs
+
+    def leg_tracking(self, q: np.ndarray, com_z: float, step: int) -> float:
+        """``leg_reward``'s kernel: the mean over the feet of the set carrying ``step``'s SLIP cycle of
+        exp(−‖e‖² / σ²), e = foot − (hip + SLIP leg) in the sagittal plane (x from the hip, z from the
+        CoM, the foot's radius above the SLIP foot), σ = LEG_REWARD_SCALE · r0."""
+        model, data = self.model, self._data
+        pin.framesForwardKinematics(model, data, q)
+        leg = self._slip_legs[step]
+        sigma = LEG_REWARD_SCALE * self.reference.params.r0
+        k = []
+        for f in np.flatnonzero(self.carrying(step)):
+            foot = data.oMf[self._feet[f]].translation
+            hip = data.oMi[self._leg_tops[f]].translation
+            e = np.array([foot[0] - hip[0] - leg[0], foot[2] - com_z - leg[1] - self.sim.config.foot_radius])
+            k.append(np.exp(-float(e @ e) / sigma**2))
+        return float(np.mean(k))
 
     def _slip_foot(self, step: int) -> np.ndarray:
         """SLIP foot point minus CoM at a stance step, in the sagittal plane: along −F at the leg's
@@ -467,6 +505,8 @@ class LocomotionEnv(gym.Env):
             off_down = float((1.0 - carrying) @ contacts)  # the off set's feet on the ground
             if self.config.stance_reward > 0:
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
+            if self.config.leg_reward > 0:
+                r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, s_G[2], self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
         reward = float(r_P) if inside else 0.0

@@ -42,6 +42,7 @@ class SACConfig:
     stance_reward: float = 0.0            # w: r_P × (1 − w·share of the off stance set's feet on the ground); 0: paper
     stance_bound: bool = False            # True: an off-set foot on the ground in the reference's stance ends the episode
     stance_bound_from: int = 0            # its curriculum: training episodes have it from this env step on (0: from the start)
+    leg_reward: float = 0.0               # w: r_P × (1 − w + w·kernel of the carrying set's feet on the SLIP leg); 0: paper
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
@@ -115,7 +116,7 @@ class SACConfig:
                   "eval_episodes": self.eval_episodes >= 1, "time_limit_s": self.time_limit_s >= 0,
                   "stop_eval_length": self.stop_eval_length >= 0,
                   "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0,
-                  "stance_reward": 0 <= self.stance_reward <= 1,
+                  "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from)}
         for name, ok in checks.items():
             if not ok:
