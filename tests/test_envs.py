@@ -422,8 +422,7 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
     kernels = []
     for a in actions:
         (_, r0, t0, _, _), (_, r1, t1, _, _) = (env.step(a) for env in envs)
-        q, v = envs[1].sim.get_state()
-        kernel = envs[1].leg_tracking(q, envs[1]._centroidal(q, v)[0][2], envs[1]._step)
+        kernel = envs[1].leg_tracking(envs[1].sim.get_state()[0], envs[1]._step)
         assert 0.0 <= kernel <= 1.0 and t0 == t1
         assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
         kernels.append(kernel)
@@ -433,8 +432,7 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
     stance = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, start="stance")
     for seed in range(3):
         stance.reset(seed=seed)
-        q, v = stance.sim.get_state()
-        assert stance.leg_tracking(q, stance._centroidal(q, v)[0][2], stance._step) == pytest.approx(1.0, abs=1e-6)
+        assert stance.leg_tracking(stance.sim.get_state()[0], stance._step) == pytest.approx(1.0, abs=1e-6)
     # The SLIP leg in stance reaches the cycle's foot point: its length is r0 − |F| / k.
     ref = stance.reference
     legs = np.linalg.norm(stance._slip_legs[ref.in_stance], axis=1)

@@ -282,19 +282,23 @@ class LocomotionEnv(gym.Env):
         legs[st] = np.stack([foot_x - ref.state[st, 0], -ref.state[st, 2]], axis=1)
         return legs
 
-    def leg_tracking(self, q: np.ndarray, com_z: float, step: int) -> float:
+    def leg_tracking(self, q: np.ndarray, step: int) -> float:
         """``leg_reward``'s kernel: the mean over the feet of the set carrying ``step``'s SLIP cycle of
-        exp(−‖e‖² / σ²), e = foot − (hip + SLIP leg) in the sagittal plane (x from the hip, z from the
-        CoM, the foot's radius above the SLIP foot), σ = LEG_REWARD_SCALE · r0."""
+        exp(−‖e‖² / σ²), σ = LEG_REWARD_SCALE · r0, e = foot − target in the sagittal plane: x the hip's
+        plus the SLIP leg's, z the SLIP foot's height above the ground (0 in stance; in flight the
+        reference CoM's height plus the leg's), plus the foot's radius. (The height is the SLIP
+        foot's own, not the leg's from the robot's CoM: a CoM below the reference's would put that
+        target on the ground mid-flight and reward a tap.)"""
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
         leg = self._slip_legs[step]
+        height = max(0.0, self.reference.state[step, 2] + leg[1]) + self.sim.config.foot_radius
         sigma = LEG_REWARD_SCALE * self.reference.params.r0
         k = []
         for f in np.flatnonzero(self.carrying(step)):
             foot = data.oMf[self._feet[f]].translation
             hip = data.oMi[self._leg_tops[f]].translation
-            e = np.array([foot[0] - hip[0] - leg[0], foot[2] - com_z - leg[1] - self.sim.config.foot_radius])
+            e = np.array([foot[0] - hip[0] - leg[0], foot[2] - height])
             k.append(np.exp(-float(e @ e) / sigma**2))
         return float(np.mean(k))
 
@@ -506,7 +510,7 @@ class LocomotionEnv(gym.Env):
             if self.config.stance_reward > 0:
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
             if self.config.leg_reward > 0:
-                r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, s_G[2], self._step))
+                r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
         reward = float(r_P) if inside else 0.0
