@@ -44,7 +44,9 @@ of the off set is on the ground. ``leg_reward=w`` multiplies r_P by 1 − w + w�
 carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_tracking`): in stance
 on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
-touching down out of turn.
+touching down out of turn. ``flight_bound=True`` ends the episode (violated dimension
+``flight_contact``) where any foot is on the ground in the reference's flight farther than
+FLIGHT_BOUND_MARGIN_S from its stances: the template's flight, no tap or shuffle step in it.
 """
 from __future__ import annotations
 
@@ -84,6 +86,7 @@ class LocomotionConfig:
     stance_reward: float = 0.0
     stance_bound: bool = False
     leg_reward: float = 0.0
+    flight_bound: bool = False
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -98,6 +101,8 @@ WIDE_START_CLEARANCE = 0.005
 """Start "wide": the least foot clearance [m] of a posture (PyBullet reports contacts a little above 0)."""
 STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
+FLIGHT_BOUND_MARGIN_S = 0.025
+"""``flight_bound``: feet may touch down this early before, and lift off this late after, the reference's stance [s]."""
 LEG_REWARD_SCALE = 0.25
 """``leg_reward``: the length scale σ of its foot-tracking kernel, as a fraction of the leg's rest length r0."""
 
@@ -118,7 +123,7 @@ class LocomotionEnv(gym.Env):
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
-                 stance_bound: bool = False, leg_reward: float = 0.0, render_mode: str | None = None, sim: SimConfig | None = None):
+                 stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False, render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -143,7 +148,7 @@ class LocomotionEnv(gym.Env):
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
-                                       float(stance_reward), bool(stance_bound), float(leg_reward))
+                                       float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -170,6 +175,9 @@ class LocomotionEnv(gym.Env):
         self._group = rs.group
         self._lead = 0
         self._stance_bound = bool(stance_bound)  # switched by set_stance_bound (a curriculum)
+        margin = int(round(FLIGHT_BOUND_MARGIN_S * control_hz))  # flight steps this close to a stance are free
+        near = np.convolve(self.reference.in_stance.astype(float), np.ones(2 * margin + 1), mode="same") > 0
+        self._airborne = ~near  # flight_bound: no foot may be on the ground here
         self.layout = self.symmetry.obs_layout
         self.sim = Simulation(rs, sim or SimConfig(physics_dt=self.dt / substeps))
         self.model = self.sim.model
@@ -513,6 +521,8 @@ class LocomotionEnv(gym.Env):
                 r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
+        if self.config.flight_bound and self._airborne[self._step] and contacts.any():
+            inside, violated = False, (*violated, "flight_contact")
         reward = float(r_P) if inside else 0.0
         terminated = not inside
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps

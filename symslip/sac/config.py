@@ -43,6 +43,7 @@ class SACConfig:
     stance_bound: bool = False            # True: an off-set foot on the ground in the reference's stance ends the episode
     stance_bound_from: int = 0            # its curriculum: training episodes have it from this env step on (0: from the start)
     leg_reward: float = 0.0               # w: r_P × (1 − w + w·kernel of the carrying set's feet on the SLIP leg); 0: paper
+    flight_bound: bool = False            # True: a foot on the ground in the reference's flight (25 ms from its stances) ends the episode
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry

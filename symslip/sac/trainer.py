@@ -70,7 +70,8 @@ def make_config_env(config: SACConfig, render_mode: str | None = None) -> gym.En
                     max_episode_steps=config.max_episode_steps, render_mode=render_mode, action=config.action,
                     observation=config.observation, start=config.start, reference=config.reference,
                     clock=config.clock, stance_reward=config.stance_reward,
-                    stance_bound=config.stance_bound, leg_reward=config.leg_reward, **config.env_kwargs)
+                    stance_bound=config.stance_bound, leg_reward=config.leg_reward,
+                    flight_bound=config.flight_bound, **config.env_kwargs)
 
 
 def resolve_device(name: str) -> torch.device:
