@@ -441,6 +441,45 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
         env.close()
 
 
+def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only():
+    """flight_bound: a foot on the ground in the reference's flight ends the episode (flight_contact)
+    except within FLIGHT_BOUND_MARGIN_S of a stance; the same rollout without it goes on."""
+    from symslip.envs.locomotion import FLIGHT_BOUND_MARGIN_S
+
+    env = make_env("bolt", action="pd", epsilon=10.0, flight_bound=True)
+    free, ref = env._airborne, env.reference
+    margin = int(round(FLIGHT_BOUND_MARGIN_S / env.dt))
+    stance = np.flatnonzero(ref.in_stance[:400])
+    assert not free[ref.in_stance].any()
+    for k in range(1, 400):  # free steps are flight steps more than `margin` steps from every stance step
+        assert free[k] == (not ref.in_stance[k] and np.abs(stance - k).min() > margin)
+    plain = make_env("bolt", action="pd", epsilon=10.0)
+    ends = 0
+    for seed in range(3):
+        for e in (env, plain):
+            e.reset(seed=seed)
+        while True:
+            (_, _, t, tr, info), (_, _, t0, _, i0) = env.step(np.zeros(6)), plain.step(np.zeros(6))
+            on_ground = info["contacts"].any()
+            assert ("flight_contact" in info["violated"]) == bool(free[env._step] and on_ground)
+            if t or tr:
+                break
+            assert not t0
+        ends += "flight_contact" in info["violated"]
+        assert not t0  # the bound alone does not end the same rollout there
+    assert ends == 3  # the nominal posture lands before the flight's last 25 ms
+    # Mirror-invariant: a mirrored start and mirrored actions end at the same step, for the same reason.
+    sym = env.symmetry
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (60, 6))
+    ref = rollout(env, actions, seed=5)
+    assert ref["term"][-1]
+    for g in sym.elements:
+        mir = rollout(make_env("bolt", action="pd", epsilon=10.0, flight_bound=True),
+                      [sym.mirror_action(a, g) for a in actions], seed=5, options={"mirror": g})
+        assert np.array_equal(mir["term"], ref["term"]) and np.allclose(mir["rew"], ref["rew"], atol=1e-9)
+    env.close(), plain.close()
+
+
 def test_gait_lever_errors_are_named(tmp_path):
     with pytest.raises(ValueError, match="unknown clock 'stride'; valid: 'none', 'legs'"):
         make_env("bolt", clock="stride")
