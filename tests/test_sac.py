@@ -733,3 +733,12 @@ def test_task_settings_reach_the_envs_in_and_out_of_workers():
         local.close(), workers.close()
     with pytest.raises(ValueError, match="stance_bound_from"):
         SACConfig(stance_bound_from=1000)  # a curriculum for a stance bound that is off
+    with pytest.raises(ValueError, match="flight_bound_from"):
+        SACConfig(flight_bound_from=1000)
+    flight = make_env("bolt", action="pd", epsilon=10.0, flight_bound=True)
+    for on in (True, False, True):  # the nominal posture lands early: the flight bound ends it there
+        flight.set_flight_bound(on)
+        flight.reset(seed=0)
+        ends = [flight.step(np.zeros(6))[2] for _ in range(20)]
+        assert any(ends) == on
+    flight.close()

@@ -175,6 +175,7 @@ class LocomotionEnv(gym.Env):
         self._group = rs.group
         self._lead = 0
         self._stance_bound = bool(stance_bound)  # switched by set_stance_bound (a curriculum)
+        self._flight_bound = bool(flight_bound)  # switched by set_flight_bound (a curriculum)
         margin = int(round(FLIGHT_BOUND_MARGIN_S * control_hz))  # flight steps this close to a stance are free
         near = np.convolve(self.reference.in_stance.astype(float), np.ones(2 * margin + 1), mode="same") > 0
         self._airborne = ~near  # flight_bound: no foot may be on the ground here
@@ -380,6 +381,10 @@ class LocomotionEnv(gym.Env):
             raise ValueError("set_stance_bound(True) needs an env built with a gait lever (e.g. stance_bound=True)")
         self._stance_bound = bool(on)
 
+    def set_flight_bound(self, on: bool) -> None:
+        """Switch the flight bound (its curriculum); takes effect at the next step."""
+        self._flight_bound = bool(on)
+
     # ------------------------------------------------------------------ state and observation
     def _centroidal(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM state s_G = [x, y, z, ẋ, ẏ, ż] (world), base-frame momentum h_G and R_B."""
@@ -521,7 +526,7 @@ class LocomotionEnv(gym.Env):
                 r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
-        if self.config.flight_bound and self._airborne[self._step] and contacts.any():
+        if self._flight_bound and self._airborne[self._step] and contacts.any():
             inside, violated = False, (*violated, "flight_contact")
         reward = float(r_P) if inside else 0.0
         terminated = not inside
