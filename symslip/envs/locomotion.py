@@ -103,6 +103,9 @@ STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
 FLIGHT_BOUND_MARGIN_S = 0.025
 """``flight_bound``: feet may touch down this early before, and lift off this late after, the reference's stance [s]."""
+LEG_REWARD_REACH_S = 0.05
+"""``leg_reward``: the carrying set is held to the SLIP leg in its stance and in the last this-many
+seconds of the flight before it (earlier in the flight the swing leg is free to stay tucked)."""
 LEG_REWARD_SCALE = 0.25
 """``leg_reward``: the length scale σ of its foot-tracking kernel, as a fraction of the leg's rest length r0."""
 
@@ -221,6 +224,7 @@ class LocomotionEnv(gym.Env):
         self._qd_scale = 1.0 / lim.velocity
         if leg_reward > 0:
             self._slip_legs = self._slip_leg_vectors()
+            self._leg_held = self._leg_reward_steps()
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
         """The card's two alternating foot sets as a set index per foot, and per group element whether
@@ -279,6 +283,13 @@ class LocomotionEnv(gym.Env):
     def _leg_chain(self, frame: int) -> list[int]:
         """The joints between the base and a foot frame, from the hip down."""
         return [j for j in self.model.supports[self.model.frames[frame].parent] if self.model.joints[j].idx_v >= 6]
+
+    def _leg_reward_steps(self) -> np.ndarray:
+        """Where ``leg_reward`` holds the carrying set to the SLIP leg: the reference's stance steps and
+        the last LEG_REWARD_REACH_S of each flight."""
+        reach = int(round(LEG_REWARD_REACH_S / self.dt))
+        ahead = np.convolve(self.reference.in_stance.astype(float)[::-1], np.ones(reach + 1), mode="full")[:self.reference.n_steps][::-1]
+        return ahead > 0
 
     def _slip_leg_vectors(self) -> np.ndarray:
         """The SLIP's massless leg at every reference step, foot minus CoM as [x, z]: in stance to the
@@ -522,7 +533,7 @@ class LocomotionEnv(gym.Env):
             off_down = float((1.0 - carrying) @ contacts)  # the off set's feet on the ground
             if self.config.stance_reward > 0:
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
-            if self.config.leg_reward > 0:
+            if self.config.leg_reward > 0 and self._leg_held[self._step]:
                 r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
