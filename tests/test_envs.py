@@ -424,11 +424,19 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
         (_, r0, t0, _, _), (_, r1, t1, _, _) = (env.step(a) for env in envs)
         kernel = envs[1].leg_tracking(envs[1].sim.get_state()[0], envs[1]._step)
         assert 0.0 <= kernel <= 1.0 and t0 == t1
-        assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
+        held = envs[1]._leg_held[envs[1]._step]  # the stance and the last LEG_REWARD_REACH_S of the flight
+        assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel) if held else r0, abs=1e-12)
         kernels.append(kernel)
         if t0:
             break
     assert np.ptp(kernels) > 0.1  # the rollout moved the feet off and onto the SLIP leg
+    from symslip.envs.locomotion import LEG_REWARD_REACH_S
+
+    ref, held = envs[1].reference, envs[1]._leg_held
+    reach = int(round(LEG_REWARD_REACH_S / envs[1].dt))
+    touchdowns = np.flatnonzero(ref.in_stance[1:] & ~ref.in_stance[:-1]) + 1
+    assert held[ref.in_stance].all() and held.sum() == ref.in_stance.sum() + reach * len(touchdowns)
+    assert all(held[k - reach:k].all() and not held[k - reach - 1] for k in touchdowns)
     stance = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, start="stance")
     for seed in range(3):
         stance.reset(seed=seed)

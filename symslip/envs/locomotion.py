@@ -42,7 +42,8 @@ ground), the off set being the one not carrying the current cycle's stance: the 
 episode ends (violated dimension ``stance_legs``) at a step of the reference's stance where a foot
 of the off set is on the ground. ``leg_reward=w`` multiplies r_P by 1 − w + w·k, k ∈ (0, 1] the
 carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_tracking`): in stance
-on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
+on the cycle's foot point, in the last LEG_REWARD_REACH_S of the flight before it held at the
+touch-down angle at rest length (k = 1 earlier in the flight: the swing leg may stay tucked), so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
 touching down out of turn. ``flight_bound=True`` ends the episode (violated dimension
 ``flight_contact``) where any foot is on the ground in the reference's flight farther than
