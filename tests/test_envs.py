@@ -424,19 +424,11 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
         (_, r0, t0, _, _), (_, r1, t1, _, _) = (env.step(a) for env in envs)
         kernel = envs[1].leg_tracking(envs[1].sim.get_state()[0], envs[1]._step)
         assert 0.0 <= kernel <= 1.0 and t0 == t1
-        held = envs[1]._leg_held[envs[1]._step]  # the stance and the last LEG_REWARD_REACH_S of the flight
-        assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel) if held else r0, abs=1e-12)
+        assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
         kernels.append(kernel)
         if t0:
             break
     assert np.ptp(kernels) > 0.1  # the rollout moved the feet off and onto the SLIP leg
-    from symslip.envs.locomotion import LEG_REWARD_REACH_S
-
-    ref, held = envs[1].reference, envs[1]._leg_held
-    reach = int(round(LEG_REWARD_REACH_S / envs[1].dt))
-    touchdowns = np.flatnonzero(ref.in_stance[1:] & ~ref.in_stance[:-1]) + 1
-    assert held[ref.in_stance].all() and held.sum() == ref.in_stance.sum() + reach * len(touchdowns)
-    assert all(held[k - reach:k].all() and not held[k - reach - 1] for k in touchdowns)
     stance = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, start="stance")
     for seed in range(3):
         stance.reset(seed=seed)
@@ -488,6 +480,27 @@ def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only(
     env.close(), plain.close()
 
 
+def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
+    """flight_reward (the flight bound's soft form): r(w) = r(0)·(1 − w·share of feet down) where the
+    flight bound would end the episode, r(0) elsewhere; same start, same actions."""
+    actions = np.random.default_rng(4).uniform(-0.5, 0.5, (80, 6))
+    envs = [make_env("bolt", action="pd", epsilon=10.0, flight_reward=w) for w in (0.0, 0.5)]
+    for env in envs:
+        env.reset(seed=2)
+    penalised = 0
+    for a in actions:
+        (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
+        assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
+        share = i1["contacts"].mean() if envs[1]._airborne[envs[1]._step] else 0.0
+        assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
+        penalised += share > 0
+        if t0:
+            break
+    assert penalised > 0
+    for env in envs:
+        env.close()
+
+
 def test_gait_lever_errors_are_named(tmp_path):
     with pytest.raises(ValueError, match="unknown clock 'stride'; valid: 'none', 'legs'"):
         make_env("bolt", clock="stride")
@@ -495,6 +508,8 @@ def test_gait_lever_errors_are_named(tmp_path):
         make_env("bolt", stance_reward=2.0)
     with pytest.raises(ValueError, match="leg_reward must be in"):
         make_env("bolt", leg_reward=-0.1)
+    with pytest.raises(ValueError, match="flight_reward must be in"):
+        make_env("bolt", flight_reward=1.5)
     import yaml
 
     from symslip.robots import RobotError, load_robot

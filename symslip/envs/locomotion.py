@@ -42,12 +42,12 @@ ground), the off set being the one not carrying the current cycle's stance: the 
 episode ends (violated dimension ``stance_legs``) at a step of the reference's stance where a foot
 of the off set is on the ground. ``leg_reward=w`` multiplies r_P by 1 − w + w·k, k ∈ (0, 1] the
 carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_tracking`): in stance
-on the cycle's foot point, in the last LEG_REWARD_REACH_S of the flight before it held at the
-touch-down angle at rest length (k = 1 earlier in the flight: the swing leg may stay tucked), so
+on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
 touching down out of turn. ``flight_bound=True`` ends the episode (violated dimension
 ``flight_contact``) where any foot is on the ground in the reference's flight farther than
-FLIGHT_BOUND_MARGIN_S from its stances: the template's flight, no tap or shuffle step in it.
+FLIGHT_BOUND_MARGIN_S from its stances: the template's flight, no tap or shuffle step in it;
+``flight_reward=w`` is its soft form, r_P × (1 − w·share of the feet on the ground) at those steps.
 """
 from __future__ import annotations
 
@@ -88,6 +88,7 @@ class LocomotionConfig:
     stance_bound: bool = False
     leg_reward: float = 0.0
     flight_bound: bool = False
+    flight_reward: float = 0.0
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -104,9 +105,6 @@ STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
 FLIGHT_BOUND_MARGIN_S = 0.025
 """``flight_bound``: feet may touch down this early before, and lift off this late after, the reference's stance [s]."""
-LEG_REWARD_REACH_S = 0.05
-"""``leg_reward``: the carrying set is held to the SLIP leg in its stance and in the last this-many
-seconds of the flight before it (earlier in the flight the swing leg is free to stay tucked)."""
 LEG_REWARD_SCALE = 0.25
 """``leg_reward``: the length scale σ of its foot-tracking kernel, as a fraction of the leg's rest length r0."""
 
@@ -127,7 +125,8 @@ class LocomotionEnv(gym.Env):
                  max_episode_steps: int = 1000, reset_noise: float = 0.02, k_rel: float = 10.7,
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
-                 stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False, render_mode: str | None = None, sim: SimConfig | None = None):
+                 stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
+                 flight_reward: float = 0.0, render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -140,8 +139,9 @@ class LocomotionEnv(gym.Env):
             _check_lever(name, value)
         if not 0.0 <= float(stance_reward) <= 1.0:
             raise ValueError(f"stance_reward must be in [0, 1] (0: off, the paper's), got {stance_reward!r}")
-        if not 0.0 <= float(leg_reward) <= 1.0:
-            raise ValueError(f"leg_reward must be in [0, 1] (0: off, the paper's), got {leg_reward!r}")
+        for name, w in (("leg_reward", leg_reward), ("flight_reward", flight_reward)):
+            if not 0.0 <= float(w) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1] (0: off, the paper's), got {w!r}")
         apex_height = DEFAULT_APEX_HEIGHT
         if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
             k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
@@ -152,7 +152,8 @@ class LocomotionEnv(gym.Env):
         self.config = LocomotionConfig(float(speed), bound, epsilon, float(control_hz), int(substeps),
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
-                                       float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound))
+                                       float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound),
+                                       float(flight_reward))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -225,7 +226,6 @@ class LocomotionEnv(gym.Env):
         self._qd_scale = 1.0 / lim.velocity
         if leg_reward > 0:
             self._slip_legs = self._slip_leg_vectors()
-            self._leg_held = self._leg_reward_steps()
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
         """The card's two alternating foot sets as a set index per foot, and per group element whether
@@ -284,13 +284,6 @@ class LocomotionEnv(gym.Env):
     def _leg_chain(self, frame: int) -> list[int]:
         """The joints between the base and a foot frame, from the hip down."""
         return [j for j in self.model.supports[self.model.frames[frame].parent] if self.model.joints[j].idx_v >= 6]
-
-    def _leg_reward_steps(self) -> np.ndarray:
-        """Where ``leg_reward`` holds the carrying set to the SLIP leg: the reference's stance steps and
-        the last LEG_REWARD_REACH_S of each flight."""
-        reach = int(round(LEG_REWARD_REACH_S / self.dt))
-        ahead = np.convolve(self.reference.in_stance.astype(float)[::-1], np.ones(reach + 1), mode="full")[:self.reference.n_steps][::-1]
-        return ahead > 0
 
     def _slip_leg_vectors(self) -> np.ndarray:
         """The SLIP's massless leg at every reference step, foot minus CoM as [x, z]: in stance to the
@@ -534,10 +527,12 @@ class LocomotionEnv(gym.Env):
             off_down = float((1.0 - carrying) @ contacts)  # the off set's feet on the ground
             if self.config.stance_reward > 0:
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
-            if self.config.leg_reward > 0 and self._leg_held[self._step]:
+            if self.config.leg_reward > 0:
                 r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
+        if self.config.flight_reward > 0 and self._airborne[self._step]:
+            r_P *= 1.0 - self.config.flight_reward * float(contacts.mean())
         if self._flight_bound and self._airborne[self._step] and contacts.any():
             inside, violated = False, (*violated, "flight_contact")
         reward = float(r_P) if inside else 0.0

@@ -45,6 +45,7 @@ class SACConfig:
     leg_reward: float = 0.0               # w: r_P × (1 − w + w·kernel of the carrying set's feet on the SLIP leg); 0: paper
     flight_bound: bool = False            # True: a foot on the ground in the reference's flight (25 ms from its stances) ends the episode
     flight_bound_from: int = 0            # its curriculum: training episodes have it from this env step on (0: from the start)
+    flight_reward: float = 0.0            # w: its soft form, r_P × (1 − w·share of the feet down there); 0: paper
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
@@ -119,6 +120,7 @@ class SACConfig:
                   "stop_eval_length": self.stop_eval_length >= 0,
                   "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0,
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
+                  "flight_reward": 0 <= self.flight_reward <= 1,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
                   "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from)}
         for name, ok in checks.items():
