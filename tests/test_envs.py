@@ -391,43 +391,47 @@ def test_gait_clock_alternates_the_card_stance_sets(robot):
     env.close()
 
 
+def weighted_steps(lever: str, seed: int, actions: np.ndarray, **levers):
+    """The same start and actions in two Bolt envs, the reward lever ``lever`` at 0 and at 0.5: yields
+    (r at 0, r at 0.5, the 0.5 env, its step info) per step, checking that the two roll out alike
+    (same contacts, same ends), until the episode ends."""
+    envs = [make_env("bolt", action="pd", epsilon=10.0, **levers, **{lever: w}) for w in (0.0, 0.5)]
+    for env in envs:
+        env.reset(seed=seed)
+    try:
+        for a in actions:
+            (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
+            assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
+            yield r0, r1, envs[1], i1
+            if t0:
+                break
+    finally:
+        for env in envs:
+            env.close()
+
+
 def test_stance_reward_scales_r_p_by_the_off_sets_ground_contact():
     """r(w) = r(0)·(1 − w·share of the off set's feet on the ground), same start, same actions."""
     actions = np.random.default_rng(1).uniform(-0.5, 0.5, (80, 6))
-    envs = [make_env("bolt", action="pd", epsilon=10.0, clock="legs", stance_reward=w) for w in (0.0, 0.5)]
-    for env in envs:
-        env.reset(seed=3)
     penalised = 0
-    for a in actions:
-        (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
-        assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
-        off = 1.0 - i1["carrying"]
-        share = float(off @ i1["contacts"]) / off.sum()
+    for r0, r1, _, info in weighted_steps("stance_reward", 3, actions, clock="legs"):
+        off = 1.0 - info["carrying"]
+        share = float(off @ info["contacts"]) / off.sum()
         assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
         penalised += share > 0
-        if t0:
-            break
     assert penalised > 0  # the rollout did put an off foot down
-    for env in envs:
-        env.close()
 
 
 def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
     """r(w) = r(0)·(1 − w + w·kernel), same start and actions; the kernel is 1 where the carrying feet
     sit on the SLIP leg (a stance start puts them there) and falls as a foot leaves it."""
     actions = np.random.default_rng(2).uniform(-0.5, 0.5, (60, 6))
-    envs = [make_env("bolt", action="pd", epsilon=10.0, clock="legs", leg_reward=w) for w in (0.0, 0.5)]
-    for env in envs:
-        env.reset(seed=4)
     kernels = []
-    for a in actions:
-        (_, r0, t0, _, _), (_, r1, t1, _, _) = (env.step(a) for env in envs)
-        kernel = envs[1].leg_tracking(envs[1].sim.get_state()[0], envs[1]._step)
-        assert 0.0 <= kernel <= 1.0 and t0 == t1
+    for r0, r1, env, _ in weighted_steps("leg_reward", 4, actions, clock="legs"):
+        kernel = env.leg_tracking(env.sim.get_state()[0], env._step)
+        assert 0.0 <= kernel <= 1.0
         assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
         kernels.append(kernel)
-        if t0:
-            break
     assert np.ptp(kernels) > 0.1  # the rollout moved the feet off and onto the SLIP leg
     stance = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, start="stance")
     for seed in range(3):
@@ -437,8 +441,7 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
     ref = stance.reference
     legs = np.linalg.norm(stance._slip_legs[ref.in_stance], axis=1)
     assert legs == pytest.approx(ref.params.r0 - np.linalg.norm(ref.grf[ref.in_stance], axis=1) / ref.params.k, abs=1e-9)
-    for env in (*envs, stance):
-        env.close()
+    stance.close()
 
 
 def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only():
@@ -484,21 +487,12 @@ def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
     """flight_reward (the flight bound's soft form): r(w) = r(0)·(1 − w·share of feet down) where the
     flight bound would end the episode, r(0) elsewhere; same start, same actions."""
     actions = np.random.default_rng(4).uniform(-0.5, 0.5, (80, 6))
-    envs = [make_env("bolt", action="pd", epsilon=10.0, flight_reward=w) for w in (0.0, 0.5)]
-    for env in envs:
-        env.reset(seed=2)
     penalised = 0
-    for a in actions:
-        (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
-        assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
-        share = i1["contacts"].mean() if envs[1]._airborne[envs[1]._step] else 0.0
+    for r0, r1, env, info in weighted_steps("flight_reward", 2, actions):
+        share = info["contacts"].mean() if env._airborne[env._step] else 0.0
         assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
         penalised += share > 0
-        if t0:
-            break
     assert penalised > 0
-    for env in envs:
-        env.close()
 
 
 def test_gait_lever_errors_are_named(tmp_path):

@@ -137,9 +137,7 @@ class LocomotionEnv(gym.Env):
         for name, value in (("action", action), ("observation", observation), ("start", start),
                             ("reference", reference), ("clock", clock)):
             _check_lever(name, value)
-        if not 0.0 <= float(stance_reward) <= 1.0:
-            raise ValueError(f"stance_reward must be in [0, 1] (0: off, the paper's), got {stance_reward!r}")
-        for name, w in (("leg_reward", leg_reward), ("flight_reward", flight_reward)):
+        for name, w in (("stance_reward", stance_reward), ("leg_reward", leg_reward), ("flight_reward", flight_reward)):
             if not 0.0 <= float(w) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1] (0: off, the paper's), got {w!r}")
         apex_height = DEFAULT_APEX_HEIGHT

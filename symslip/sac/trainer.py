@@ -335,20 +335,17 @@ class Trainer:
             if self.checkpoint_path is None:
                 self._save()
             self._restart()
-            eps_now, rule_now, flight_now, stop = None, None, None, "steps"
+            eps_now, rules_now, stop = None, {}, "steps"
             while self.step < cfg.total_steps:
                 eps = curriculum_epsilon(cfg, self.step)
                 if eps is not None and eps != eps_now:  # constant once the curriculum has ended
                     collector.set_task(epsilon=eps)
                     eps_now = eps
-                rule = self.step >= cfg.stance_bound_from
-                if cfg.stance_bound_from and rule != rule_now:  # the stance bound's curriculum: on from then
-                    collector.set_task(stance_bound=rule)
-                    rule_now = rule
-                flight = self.step >= cfg.flight_bound_from
-                if cfg.flight_bound_from and flight != flight_now:  # the flight bound's curriculum
-                    collector.set_task(flight_bound=flight)
-                    flight_now = flight
+                for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from)):
+                    on = self.step >= start
+                    if start and on != rules_now.get(rule):  # the bound's curriculum: on from env step `start`
+                        collector.set_task(**{rule: on})
+                        rules_now[rule] = on
                 if self.step < cfg.warmup_steps:
                     actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
                 else:
