@@ -124,7 +124,7 @@ def test_same_seed_same_rollout_and_independent_envs():
 
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
-GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5, "leg_reward": 0.5}
+GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5, "leg_reward": 0.5, "leg_clearance": 0.04}
 WIDE = {**GAIT, "start": "wide"}
 STANCE = {**GAIT, "start": "stance"}
 STRIDE = {**GAIT, "start": "stride"}
@@ -439,9 +439,41 @@ def test_leg_reward_scales_r_p_by_the_carrying_feet_tracking_the_slip_leg():
         assert stance.leg_tracking(stance.sim.get_state()[0], stance._step) == pytest.approx(1.0, abs=1e-6)
     # The SLIP leg in stance reaches the cycle's foot point: its length is r0 − |F| / k.
     ref = stance.reference
-    legs = np.linalg.norm(stance._slip_legs[ref.in_stance], axis=1)
-    assert legs == pytest.approx(ref.params.r0 - np.linalg.norm(ref.grf[ref.in_stance], axis=1) / ref.params.k, abs=1e-9)
+    st = ref.in_stance
+    dx, height = stance._slip_legs
+    assert np.all(height[st] == 0.0)  # the foot on the ground ...
+    legs = np.hypot(dx[st], ref.state[st, 2])  # ... and the CoM above it
+    assert legs == pytest.approx(ref.params.r0 - np.linalg.norm(ref.grf[st], axis=1) / ref.params.k, abs=1e-9)
+    # In flight, at rest length and the touch-down angle: the foot on the ground where the CoM is at
+    # touch-down height, i.e. right at the other leg's lift-off and at touch-down.
+    theta = ref.gait.touchdown_angle
+    assert dx[~st] == pytest.approx(ref.params.r0 * np.sin(theta))
+    assert height[~st] == pytest.approx(np.maximum(0.0, ref.state[~st, 2] - ref.params.r0 * np.cos(theta)), abs=1e-12)
     stance.close()
+
+
+def test_leg_clearance_raises_the_flight_target_from_lift_off_to_touch_down_only():
+    """leg_clearance=h lifts leg_reward's flight target by h·cos(φ/2): h at the other leg's lift-off,
+    0 at touch-down, nothing in stance; the same state then scores lower with its foot on the ground."""
+    h = 0.04
+    base = make_env("bolt", action="pd", clock="legs", leg_reward=0.5)
+    lifted = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, leg_clearance=h)
+    ref = base.reference
+    flight = ~ref.in_stance
+    (dx0, z0), (dx1, z1) = base._slip_legs, lifted._slip_legs
+    assert np.array_equal(dx0, dx1) and np.array_equal(z0[~flight], z1[~flight])
+    assert z1[flight] - z0[flight] == pytest.approx(h * np.cos(ref.phase[flight] / 2), abs=1e-12)
+    lift_off = np.flatnonzero(flight[1:] & ~flight[:-1])[0] + 1  # a flight's first step: ~ the full clearance
+    assert z1[lift_off] - z0[lift_off] > 0.95 * h
+    touch_down = np.flatnonzero(flight[:-1] & ~flight[1:])[1]  # a flight's last step: ~ none
+    assert z1[touch_down] - z0[touch_down] < 0.1 * h
+    assert z1[lift_off + 1: lift_off + 3].min() > z0[lift_off + 1: lift_off + 3].max()
+    # A posture on the ground scores less when the target is raised.
+    base.reset(seed=0)
+    q = base.sim.get_state()[0].copy()
+    q[2] -= base.sim.foot_clearance(q)  # every foot on the ground
+    assert lifted.leg_tracking(q, lift_off) < base.leg_tracking(q, lift_off)
+    base.close(); lifted.close()
 
 
 def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only():
@@ -504,6 +536,10 @@ def test_gait_lever_errors_are_named(tmp_path):
         make_env("bolt", leg_reward=-0.1)
     with pytest.raises(ValueError, match="flight_reward must be in"):
         make_env("bolt", flight_reward=1.5)
+    with pytest.raises(ValueError, match=r"leg_clearance must be in \[0, r0"):
+        make_env("bolt", leg_reward=0.5, leg_clearance=-0.01)
+    with pytest.raises(ValueError, match="leg_clearance .* needs leg_reward > 0"):
+        make_env("bolt", leg_clearance=0.03)
     import yaml
 
     from symslip.robots import RobotError, load_robot

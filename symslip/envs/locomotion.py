@@ -89,6 +89,7 @@ class LocomotionConfig:
     leg_reward: float = 0.0
     flight_bound: bool = False
     flight_reward: float = 0.0
+    leg_clearance: float = 0.0
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -126,7 +127,8 @@ class LocomotionEnv(gym.Env):
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
                  stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
-                 flight_reward: float = 0.0, render_mode: str | None = None, sim: SimConfig | None = None):
+                 flight_reward: float = 0.0, leg_clearance: float = 0.0, render_mode: str | None = None,
+                 sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -140,6 +142,11 @@ class LocomotionEnv(gym.Env):
         for name, w in (("stance_reward", stance_reward), ("leg_reward", leg_reward), ("flight_reward", flight_reward)):
             if not 0.0 <= float(w) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1] (0: off, the paper's), got {w!r}")
+        if not 0.0 <= float(leg_clearance) < self.robot.r0:
+            raise ValueError(f"leg_clearance must be in [0, r0 = {self.robot.r0}) m (0: the SLIP foot's own "
+                             f"height), got {leg_clearance!r}")
+        if leg_clearance > 0 and leg_reward == 0:
+            raise ValueError("leg_clearance shapes leg_reward's flight target: it needs leg_reward > 0")
         apex_height = DEFAULT_APEX_HEIGHT
         if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
             k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
@@ -151,7 +158,7 @@ class LocomotionEnv(gym.Env):
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
                                        float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound),
-                                       float(flight_reward))
+                                       float(flight_reward), float(leg_clearance))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -283,34 +290,37 @@ class LocomotionEnv(gym.Env):
         """The joints between the base and a foot frame, from the hip down."""
         return [j for j in self.model.supports[self.model.frames[frame].parent] if self.model.joints[j].idx_v >= 6]
 
-    def _slip_leg_vectors(self) -> np.ndarray:
-        """The SLIP's massless leg at every reference step, foot minus CoM as [x, z]: in stance to the
-        cycle's foot point on the ground; in flight held at the touch-down angle at rest length."""
+    def _slip_leg_vectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """The SLIP's massless leg at every reference step: foot minus CoM along x, and the foot's
+        height above the ground. In stance it ends on the cycle's foot point; in flight it is held at
+        the touch-down angle at rest length, its foot raised by leg_clearance·cos(φ/2) (φ ∈ [0, π)
+        the flight's phase: the full clearance at the other leg's lift-off, none at touch-down)."""
         ref, gait = self.reference, self.reference.gait
         r0, theta = ref.params.r0, gait.touchdown_angle
-        legs = np.tile([r0 * np.sin(theta), -r0 * np.cos(theta)], (ref.n_steps, 1))
+        dx = np.full(ref.n_steps, r0 * np.sin(theta))
+        height = np.maximum(0.0, ref.state[:, 2] - r0 * np.cos(theta))
+        height += self.config.leg_clearance * np.cos(ref.phase / 2) * ~ref.in_stance
         st = ref.in_stance
-        foot_x = ref.cycle[st] * gait.stride_length + gait.foot_x
-        legs[st] = np.stack([foot_x - ref.state[st, 0], -ref.state[st, 2]], axis=1)
-        return legs
+        dx[st] = ref.cycle[st] * gait.stride_length + gait.foot_x - ref.state[st, 0]
+        height[st] = 0.0
+        return dx, height
 
     def leg_tracking(self, q: np.ndarray, step: int) -> float:
         """``leg_reward``'s kernel: the mean over the feet of the set carrying ``step``'s SLIP cycle of
         exp(−‖e‖² / σ²), σ = LEG_REWARD_SCALE · r0, e = foot − target in the sagittal plane: x the hip's
         plus the SLIP leg's, z the SLIP foot's height above the ground (0 in stance; in flight the
-        reference CoM's height plus the leg's), plus the foot's radius. (The height is the SLIP
-        foot's own, not the leg's from the robot's CoM: a CoM below the reference's would put that
-        target on the ground mid-flight and reward a tap.)"""
+        reference CoM's height plus the leg's, plus the clearance) plus the foot's radius. (The height
+        is the SLIP foot's own, not the leg's from the robot's CoM: a CoM below the reference's would
+        put that target on the ground mid-flight and reward a tap.)"""
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
-        leg = self._slip_legs[step]
-        height = max(0.0, self.reference.state[step, 2] + leg[1]) + self.sim.config.foot_radius
+        dx, height = self._slip_legs[0][step], self._slip_legs[1][step] + self.sim.config.foot_radius
         sigma = LEG_REWARD_SCALE * self.reference.params.r0
         k = []
         for f in np.flatnonzero(self.carrying(step)):
             foot = data.oMf[self._feet[f]].translation
             hip = data.oMi[self._leg_tops[f]].translation
-            e = np.array([foot[0] - hip[0] - leg[0], foot[2] - height])
+            e = np.array([foot[0] - hip[0] - dx, foot[2] - height])
             k.append(np.exp(-float(e @ e) / sigma**2))
         return float(np.mean(k))
 

@@ -46,6 +46,7 @@ class SACConfig:
     flight_bound: bool = False            # True: a foot on the ground in the reference's flight (25 ms from its stances) ends the episode
     flight_bound_from: int = 0            # its curriculum: training episodes have it from this env step on (0: from the start)
     flight_reward: float = 0.0            # w: its soft form, r_P × (1 − w·share of the feet down there); 0: paper
+    leg_clearance: float = 0.0            # h [m]: leg_reward's flight target raised by h·cos(φ/2) (0: the SLIP foot's own height)
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry

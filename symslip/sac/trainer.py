@@ -71,7 +71,8 @@ def make_config_env(config: SACConfig, render_mode: str | None = None) -> gym.En
                     observation=config.observation, start=config.start, reference=config.reference,
                     clock=config.clock, stance_reward=config.stance_reward,
                     stance_bound=config.stance_bound, leg_reward=config.leg_reward,
-                    flight_bound=config.flight_bound, flight_reward=config.flight_reward, **config.env_kwargs)
+                    flight_bound=config.flight_bound, flight_reward=config.flight_reward,
+                    leg_clearance=config.leg_clearance, **config.env_kwargs)
 
 
 def resolve_device(name: str) -> torch.device:
