@@ -44,7 +44,8 @@ of the off set is on the ground. ``leg_reward=w`` multiplies r_P by 1 − w + w�
 carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_tracking`): in stance
 on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
-touching down out of turn. ``flight_bound=True`` ends the episode (violated dimension
+touching down out of turn; ``leg_clearance=h`` raises that flight target by h·cos(φ/2), so it is
+not on the ground right after the other set's lift-off. ``flight_bound=True`` ends the episode (violated dimension
 ``flight_contact``) where any foot is on the ground in the reference's flight farther than
 FLIGHT_BOUND_MARGIN_S from its stances: the template's flight, no tap or shuffle step in it;
 ``flight_reward=w`` is its soft form, r_P × (1 − w·share of the feet on the ground) at those steps.
