@@ -362,3 +362,70 @@ def test_regular_linear_fourier_path(reps):
     x = torch.randn(16, 6)
     for g in torch.tensor(reg3, dtype=torch.float32):
         assert (net(_act(g, x)) - _act(g, net(x))).abs().max() < TOL
+
+
+@pytest.mark.parametrize("kind", ["invariant", "invariant+ln", "mlp+ln", "fallback"])
+def test_critic_ensemble_equals_its_members(reps, kind):
+    """CriticEnsemble: one batched call gives every member's Q and parameter gradients (to 1e-5),
+    stays invariant for invariant members after Adam steps on the stacked tensors, and converts to
+    and from the members' state dicts exactly. 'fallback': layers without a stacked form (the dense
+    Reynolds EquivariantLinear of non-permutation reps) are kept per member."""
+    from symslip.nets import QCritic
+    from symslip.nets.ensemble import CriticEnsemble, StackedMembers
+
+    torch.manual_seed(0)
+    obs_dim, act_dim = reps["S"].shape[1], reps["A"].shape[1]
+    group = reps["obs_rep"].group
+    in_mats = block_diag(rep_matrices(reps["obs_rep"]), rep_matrices(reps["act_rep"]))
+    trivial = np.ones((group.order(), 1, 1))
+    if kind == "fallback":  # the same invariance, seen in a rotated (non-permutation) basis of the input
+        rot, _ = np.linalg.qr(np.random.default_rng(0).normal(size=in_mats.shape[1:]))
+        rotated = np.einsum("ij,gjk,lk->gil", rot, in_mats, rot)
+        make = lambda: QCritic(equivariant_mlp(rotated, trivial, group, (32, 32)), obs_dim, act_dim, (32, 32))  # noqa: E731
+    elif kind.startswith("invariant"):
+        make = lambda: InvariantCritic(reps["obs_rep"], reps["act_rep"], (32, 32), layer_norm="ln" in kind)  # noqa: E731
+    else:
+        make = lambda: MLPCritic(obs_dim, act_dim, (32, 32), layer_norm=True)  # noqa: E731
+    members = [make() for _ in range(2)]
+    ensemble = CriticEnsemble(members)
+    assert (kind == "fallback") == any(isinstance(m, StackedMembers) for m in ensemble.net)
+    obs, act = data(reps)
+    q = ensemble(obs, act)
+    assert q.shape == (2, len(obs))
+    assert (q - torch.stack([m(obs, act) for m in members])).abs().max() < 1e-5
+    target = torch.randn(len(obs))
+    ((q - target) ** 2).mean(-1).sum().backward()
+    sum(((m(obs, act) - target) ** 2).mean() for m in members).backward()
+    grads = ensemble.unstack_state_dicts({n: p.grad for n, p in ensemble.named_parameters()})
+    for member, grad in zip(members, grads):
+        for name, p in member.named_parameters():
+            assert (p.grad - grad[name]).abs().max() < 1e-5, name
+    # state dicts: exact round trip, and unstack() rebuilds independent members
+    states = ensemble.unstack_state_dicts()
+    for member, state in zip(members, states):
+        assert state.keys() == member.state_dict().keys()
+        assert all(torch.equal(state[k], v) for k, v in member.state_dict().items())
+    assert all(torch.equal(a, b) for a, b in zip(ensemble.stack_state_dicts(states).values(),
+                                                 ensemble.state_dict().values()))
+    rebuilt = ensemble.unstack()
+    with torch.no_grad():
+        assert all(torch.equal(r(obs, act), m(obs, act)) for r, m in zip(rebuilt, members))
+        next(rebuilt[0].parameters()).add_(1.0)
+        assert torch.equal(ensemble(obs, act), q.detach())
+    if kind != "mlp+ln":  # invariance survives steps on the stacked parameters
+        opt = torch.optim.Adam(ensemble.parameters(), lr=1e-2, fused=True)
+        for _ in range(3):
+            opt.zero_grad()
+            ((ensemble(obs, act) - target) ** 2).mean().backward()
+            opt.step()
+        if kind == "fallback":
+            x = torch.cat([obs, act], -1) @ torch.tensor(rot.T, dtype=torch.float32)
+            obs_r, act_r = x[:, :obs_dim], x[:, obs_dim:]
+            q_r = ensemble(obs_r, act_r)
+            for g in torch.tensor(rotated, dtype=torch.float32):
+                xg = _act(g, x)
+                assert (ensemble(xg[:, :obs_dim], xg[:, obs_dim:]) - q_r).abs().max() < TOL
+        else:
+            q = ensemble(obs, act)
+            for S, A in zip(reps["S"], reps["A"]):
+                assert (ensemble(_act(S, obs), _act(A, act)) - q).abs().max() < TOL
