@@ -1,4 +1,5 @@
 """Symmetric SAC: distribution, symmetry pieces, update, training, exact resume, bad input."""
+import copy
 import csv
 import dataclasses
 import json
@@ -195,8 +196,8 @@ def test_sac_update_every_mode(mode):
         assert not t.requires_grad and not torch.equal(t, q)
     if "equivariant" in modes:  # targets stay invariant: no stale or broken weight after Polyak updates
         obs, act = torch.randn(16, 24), torch.rand(16, 6)
-        for q in [*agent.critics, *agent.targets]:
-            g = sym.elements[1]
+        g = sym.elements[1]
+        for q in [agent.critics, agent.targets, *agent.critics.unstack(), *agent.targets.unstack()]:
             assert torch.allclose(q(sym.mirror_obs(obs, g), sym.mirror_action(act, g)), q(obs, act), atol=1e-5)
         assert symmetry_error(agent.actor, sym, obs) < 1e-5
 
@@ -216,6 +217,89 @@ def test_sac_update_uses_the_batch_discount_of_n_step_transitions():
         torch.manual_seed(1)
         results.append(sac_update(agent, TensorDict(fields, batch_size=[B]), 0.995, 0.005, -6.0)["q_loss"])
     assert results[0] == results[1] and results[0] != results[2]
+
+def _n_step_batch(B, n, m, seed):
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict(obs=torch.randn(B, n, generator=g), action=torch.rand(B, m, generator=g) * 2 - 1,
+                      reward=torch.rand(B, generator=g), next_obs=torch.randn(B, n, generator=g),
+                      done=(torch.rand(B, generator=g) < 0.1).float(), discount=torch.full((B,), 0.97),
+                      batch_size=[B])
+
+
+@pytest.mark.parametrize("mode", ["none", "equivariant", "loss+augment+equivariant"])
+@pytest.mark.parametrize("critic_norm", ["layer", "none"])
+def test_ensemble_update_matches_the_two_call_update(mode, critic_norm):
+    """Same weights, batches and noise: the batched update (one CriticEnsemble call for both critics,
+    one for both targets, stacked Adam, foreach Polyak step) gives the two-call update's losses and
+    parameters (actor, both critics, both targets, temperature) and Adam moments to float round-off."""
+    from symslip.sac.reference import TwoCriticAgent, two_call_sac_update
+
+    sym = robot_symmetry(load_robot("bolt"))
+    modes = parse_symmetry(mode)
+    torch.manual_seed(0)
+    nets = make_networks(sym, "equivariant" in modes, (64, 64), critic_norm)
+    old, new = TwoCriticAgent(*copy.deepcopy(nets)), SACAgent(*copy.deepcopy(nets))
+    extra = (Augment(sym) if "augment" in modes else None, SymmetryLoss(sym) if "loss" in modes else None)
+    for step in range(4):
+        batch = _n_step_batch(128, 24, 6, seed=step)
+        torch.manual_seed(100 + step)
+        a = two_call_sac_update(old, batch, 0.995, 0.005, -6.0, *extra)
+        torch.manual_seed(100 + step)
+        b = sac_update(new, batch, 0.995, 0.005, -6.0, *extra)
+        for key in a:
+            assert abs(a[key].item() - b[key].item()) <= 1e-5 * max(1.0, abs(a[key].item())), (step, key)
+    # the old agent's state, stacked the way SACAgent loads an old checkpoint, is the new agent's state
+    converted = SACAgent(*copy.deepcopy(nets))
+    converted.load_state_dict(old.state_dict())
+    converted.load_optim_state_dict(old.optim_state_dict())
+    new_state = new.state_dict()
+    for key, value in converted.state_dict().items():
+        assert (value - new_state[key]).abs().max() < 1e-5, key
+    for name in ("actor_opt", "critic_opt", "alpha_opt"):
+        s1, s2 = getattr(converted, name).state_dict()["state"], getattr(new, name).state_dict()["state"]
+        assert s1.keys() == s2.keys()
+        for j in s1:
+            for key in s1[j]:
+                assert (s1[j][key] - s2[j][key]).abs().max() < 1e-5, (name, j, key)
+    if "equivariant" in modes:  # the stacked invariant critics and targets stay invariant
+        obs, act = torch.randn(64, 24), torch.rand(64, 6) * 2 - 1
+        for g in sym.elements[1:]:
+            for q in (new.critics, new.targets):
+                assert (q(sym.mirror_obs(obs, g), sym.mirror_action(act, g)) - q(obs, act)).abs().max() < 1e-5
+
+
+def test_old_two_critic_checkpoint_continues_like_the_old_agent():
+    """An agent saved with its critics apart (critics.0 / critics.1, one Adam entry per tensor of each)
+    loads into SACAgent, and the next updates match the old agent's own; another architecture is
+    refused with a message naming the critics."""
+    from symslip.sac.reference import TwoCriticAgent, two_call_sac_update
+
+    sym = robot_symmetry(load_robot("bolt"))
+    torch.manual_seed(0)
+    old = TwoCriticAgent(*make_networks(sym, True, (32, 32), "layer"))
+    for step in range(3):
+        two_call_sac_update(old, _n_step_batch(64, 24, 6, seed=step), 0.995, 0.005, -6.0)
+    saved = {"agent": copy.deepcopy(old.state_dict()), "optim": copy.deepcopy(old.optim_state_dict())}
+    assert any(k.startswith("critics.1.") for k in saved["agent"])
+    resumed = SACAgent(*make_networks(sym, True, (32, 32), "layer"))
+    resumed.load_state_dict(saved["agent"])
+    resumed.load_optim_state_dict(saved["optim"])
+    for step in range(3, 6):
+        batch = _n_step_batch(64, 24, 6, seed=step)
+        torch.manual_seed(step)
+        a = two_call_sac_update(old, batch, 0.995, 0.005, -6.0)
+        torch.manual_seed(step)
+        b = sac_update(resumed, batch, 0.995, 0.005, -6.0)
+        assert all(abs(a[k].item() - b[k].item()) <= 1e-5 * max(1.0, abs(a[k].item())) for k in a)
+    for member, critic in zip(resumed.critics.unstack(), old.critics):
+        for (name, p), q in zip(member.named_parameters(), critic.parameters()):
+            assert (p - q).abs().max() < 1e-5, name
+    other = SACAgent(*make_networks(sym, True, (16, 16), "layer"))
+    with pytest.raises(RuntimeError, match="critics"):
+        other.load_state_dict(saved["agent"])
+    with pytest.raises((ValueError, RuntimeError)):
+        other.load_optim_state_dict(saved["optim"])
+
 
 # -- training, resume, failure modes (toy env) ------------------------------------------------------------
 

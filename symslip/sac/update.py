@@ -6,29 +6,60 @@ import math
 from collections.abc import Callable
 
 import torch
-import torch.nn.functional as F
 from tensordict import TensorDict
 from torch import Tensor, nn
 from torchrl.modules import TanhNormal
+
+from symslip.nets.ensemble import CriticEnsemble
 
 ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
 """(actor, obs, mean, log_std) -> scalar added to the actor loss (e.g. :class:`SymmetryLoss`)."""
 
 
 class SACAgent(nn.Module):
-    """Actor, critics q1 q2, target critics (Polyak copies), log α, and one Adam per loss."""
+    """Actor, critics q1 q2, target critics (Polyak copies), log α, and one Adam per loss.
+
+    The twin critics are one `CriticEnsemble` (``critics``, parameters stacked along a leading
+    dimension of 2: one call evaluates both), and so are their targets (``targets``); the critic
+    Adam steps the stacked tensors. State dicts of the older layout, with the two critics apart
+    under ``critics.0`` / ``critics.1`` (and ``targets.0`` / ``targets.1``), load too, and so do
+    their optimizer states (`load_optim_state_dict`).
+    """
 
     def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
                  lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
         super().__init__()
         self.actor = actor.to(device)
-        self.critics = nn.ModuleList([critic1, critic2]).to(device)
+        self.critics = CriticEnsemble([critic1, critic2]).to(device)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
         self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
         adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), **adam)
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], **adam)
+        self._register_load_state_dict_pre_hook(self._stack_two_critic_state)
+
+    def _stack_two_critic_state(self, state: dict, prefix: str, *_) -> None:
+        """Load hook: rewrite an older state dict's ``critics.<i>.*`` / ``targets.<i>.*`` entries
+        (two separate critic modules) into the ensembles' stacked entries, in place."""
+        for which in ("critics", "targets"):
+            head = f"{prefix}{which}."
+            members: dict[int, dict] = {}
+            for key in [k for k in state if k.startswith(head) and k[len(head):].split(".")[0].isdigit()]:
+                index, _, rest = key[len(head):].partition(".")
+                members.setdefault(int(index), {})[rest] = state.pop(key)
+            if not members:
+                continue
+            ensemble: CriticEnsemble = getattr(self, which)
+            if sorted(members) != list(range(ensemble.k)):
+                raise RuntimeError(f"state dict has {which} {sorted(members)}, this agent has {ensemble.k} "
+                                   f"(stacked in one CriticEnsemble)")
+            try:
+                stacked = ensemble.stack_state_dicts([members[i] for i in range(ensemble.k)])
+            except (KeyError, RuntimeError) as exc:
+                raise RuntimeError(f"cannot load the separate {which} of an older state dict into this "
+                                   f"agent's CriticEnsemble (another architecture?): {exc}") from exc
+            state.update({head + k: v for k, v in stacked.items()})
 
     def policy(self, obs: Tensor) -> tuple[Tensor, Tensor, TanhNormal]:
         """(mean, log_std, π(·|obs)) with π = tanh(N(mean, exp(log_std)))."""
@@ -45,8 +76,43 @@ class SACAgent(nn.Module):
         return {name: getattr(self, name).state_dict() for name in ("actor_opt", "critic_opt", "alpha_opt")}
 
     def load_optim_state_dict(self, state: dict) -> None:
+        """Load `optim_state_dict`'s output; a critic optimizer state of the older layout (one
+        entry per tensor of each separate critic) is stacked like the critics' parameters."""
         for name, s in state.items():
+            if name == "critic_opt":
+                s = self._stack_critic_optim_state(s)
             getattr(self, name).load_state_dict(s)
+
+    def _stack_critic_optim_state(self, state: dict) -> dict:
+        names = [name for name, _ in self.critics.named_parameters()]
+        (group,) = state["param_groups"]
+        if len(group["params"]) == len(names):
+            return state
+        member = self.critics.member_parameter_names()
+        k = self.critics.k
+        if len(group["params"]) != k * len(member):
+            raise ValueError(f"critic optimizer state for {len(group['params'])} tensors; this agent's critics "
+                             f"have {len(names)} stacked ({k} x {len(member)} separate)")
+        old = [state["state"].get(i, {}) for i in group["params"]]  # critic 0's tensors, then critic 1's
+        per_member = [dict(zip(member, old[i * len(member):(i + 1) * len(member)])) for i in range(k)]
+        new: dict[int, dict] = {}
+        keys = set().union(*(s.keys() for s in old))
+        for key in keys:
+            if key == "step":
+                steps = {float(s[key]) for s in old if key in s}
+                if len(steps) > 1:
+                    raise ValueError(f"separate critics' optimizer steps differ: {sorted(steps)}")
+                for j in range(len(names)):
+                    new.setdefault(j, {})[key] = next(s[key] for s in old if key in s).clone()
+                continue
+            stacked = self.critics.stack_state_dicts(
+                [{n: s[key] for n, s in m.items()} for m in per_member], names)
+            for j, (n, param) in enumerate(self.critics.named_parameters()):
+                if stacked[n].shape != param.shape:
+                    raise ValueError(f"critic optimizer state {key} of {n} stacks to {tuple(stacked[n].shape)}, "
+                                     f"the parameter is {tuple(param.shape)} (another architecture?)")
+                new.setdefault(j, {})[key] = stacked[n]
+        return {"state": new, "param_groups": [{**group, "params": list(range(len(names)))}]}
 
 
 def _step(opt: torch.optim.Optimizer, loss: Tensor, params: list[Tensor] | None = None) -> None:
@@ -77,7 +143,9 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
         L_α = −E_B [ log α · (log π(ã|s) + H̄) ]
 
     Targets: Q̄_i ← (1 − τ) Q̄_i + τ Q_i. π is the tanh-squashed Gaussian (torchrl ``TanhNormal``),
-    its log-density scored on the very pre-tanh sample that made the action.
+    its log-density scored on the very pre-tanh sample that made the action. Both critics (and both
+    targets) are evaluated by one `CriticEnsemble` call, and the targets move by one foreach lerp;
+    ``symslip.sac.reference.two_call_sac_update`` is the same update with one call per critic.
     Returns the detached losses, α and the policy entropy estimate −E log π.
     """
     crit = augment(batch) if augment is not None else batch
@@ -86,16 +154,16 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
 
     with torch.no_grad():
         next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
-        q_next = torch.min(*(q(next_obs, next_action) for q in agent.targets)) - alpha * next_logp
+        q_next = agent.targets(next_obs, next_action).amin(0) - alpha * next_logp
         discount = crit["discount"] if "discount" in crit.keys() else gamma
         y = reward + discount * (1.0 - done) * q_next
-    q_loss = sum(F.mse_loss(q(obs, action), y) for q in agent.critics)
+    q_loss = (agent.critics(obs, action) - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
     _step(agent.critic_opt, q_loss)
 
     obs = batch["obs"]
     mean, log_std, pi = agent.policy(obs)
     pi_action, logp = pi.rsample_and_log_prob()
-    q_pi = torch.min(*(q(obs, pi_action) for q in agent.critics))
+    q_pi = agent.critics(obs, pi_action).amin(0)
     actor_loss = (alpha * logp - q_pi).mean()
     reg = actor_reg(agent.actor, obs, mean, log_std) if actor_reg is not None else torch.zeros(())
     _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
@@ -104,7 +172,6 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
     _step(agent.alpha_opt, alpha_loss)
 
     with torch.no_grad():
-        for target, param in zip(agent.targets.parameters(), agent.critics.parameters()):
-            target.lerp_(param, tau)
+        torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
     return {"q_loss": q_loss.detach(), "actor_loss": actor_loss.detach(), "sym_loss": reg.detach(),
             "alpha_loss": alpha_loss.detach(), "alpha": alpha, "entropy": -logp.detach().mean()}

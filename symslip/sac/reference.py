@@ -1,0 +1,92 @@
+"""The SAC update as it was before the twin critics became one `CriticEnsemble`: the reference the
+equivalence tests and ``benchmarks/update_flops.py`` compare the batched update against (same
+math, each critic and each target evaluated by its own calls). Not used in training."""
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDict
+from torch import Tensor, nn
+from torchrl.modules import TanhNormal
+
+ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
+"""(actor, obs, mean, log_std) -> scalar added to the actor loss (e.g. :class:`SymmetryLoss`)."""
+
+
+class TwoCriticAgent(nn.Module):
+    """The agent before `CriticEnsemble`: actor, critics q1 q2 as two modules (``critics.0``,
+    ``critics.1``), their Polyak targets, log α, one Adam per loss."""
+
+    def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
+                 lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
+        super().__init__()
+        self.actor = actor.to(device)
+        self.critics = nn.ModuleList([critic1, critic2]).to(device)
+        self.targets = copy.deepcopy(self.critics).requires_grad_(False)
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
+        adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), **adam)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], **adam)
+
+    def policy(self, obs: Tensor) -> tuple[Tensor, Tensor, TanhNormal]:
+        """(mean, log_std, π(·|obs)) with π = tanh(N(mean, exp(log_std)))."""
+        mean, log_std = self.actor(obs)
+        return mean, log_std, TanhNormal(mean, log_std.exp(), event_dims=1)
+
+    @torch.no_grad()
+    def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
+        """An action of π(·|obs) (tanh of the mean when deterministic)."""
+        mean, log_std = self.actor(obs)
+        return torch.tanh(mean if deterministic else mean + log_std.exp() * torch.randn_like(mean))
+
+    def optim_state_dict(self) -> dict:
+        return {name: getattr(self, name).state_dict() for name in ("actor_opt", "critic_opt", "alpha_opt")}
+
+    def load_optim_state_dict(self, state: dict) -> None:
+        for name, s in state.items():
+            getattr(self, name).load_state_dict(s)
+
+
+def _step(opt: torch.optim.Optimizer, loss: Tensor, params: list[Tensor] | None = None) -> None:
+    opt.zero_grad(set_to_none=True)
+    loss.backward(inputs=params)
+    opt.step()
+
+
+def two_call_sac_update(agent: TwoCriticAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,
+               augment: Callable[[TensorDict], TensorDict] | None = None,
+               actor_reg: ActorRegulariser | None = None) -> dict[str, Tensor]:
+    """`symslip.sac.update.sac_update` as it was: each critic (and target) called on its own."""
+    crit = augment(batch) if augment is not None else batch
+    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
+    alpha = agent.log_alpha.detach().exp()
+
+    with torch.no_grad():
+        next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
+        q_next = torch.min(*(q(next_obs, next_action) for q in agent.targets)) - alpha * next_logp
+        discount = crit["discount"] if "discount" in crit.keys() else gamma
+        y = reward + discount * (1.0 - done) * q_next
+    q_loss = sum(F.mse_loss(q(obs, action), y) for q in agent.critics)
+    _step(agent.critic_opt, q_loss)
+
+    obs = batch["obs"]
+    mean, log_std, pi = agent.policy(obs)
+    pi_action, logp = pi.rsample_and_log_prob()
+    q_pi = torch.min(*(q(obs, pi_action) for q in agent.critics))
+    actor_loss = (alpha * logp - q_pi).mean()
+    reg = actor_reg(agent.actor, obs, mean, log_std) if actor_reg is not None else torch.zeros(())
+    _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
+
+    alpha_loss = -(agent.log_alpha * (logp.detach() + target_entropy)).mean()
+    _step(agent.alpha_opt, alpha_loss)
+
+    with torch.no_grad():
+        for target, param in zip(agent.targets.parameters(), agent.critics.parameters()):
+            target.lerp_(param, tau)
+    return {"q_loss": q_loss.detach(), "actor_loss": actor_loss.detach(), "sym_loss": reg.detach(),
+            "alpha_loss": alpha_loss.detach(), "alpha": alpha, "entropy": -logp.detach().mean()}
