@@ -77,19 +77,24 @@ class StackedEquivariantLinear(_Stacked):
         for name in ("weight_select", "bias_select") if first.has_bias else ("weight_select",):
             self.register_buffer(name, first._buffers[name].clone(), persistent=False)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def expand(self) -> tuple[Tensor, Tensor | None]:
+        """The members' transposed weights (k, in, out) and biases (k, 1, out) or None, all built
+        from their orbit parameters by one matmul each."""
         p, buf, k = self._parameters, self._buffers, self.k
         w = torch.matmul(buf["weight_select"], p["weight_theta"])  # (k, runs, run) in one bmm
         if self.transposed:
             wt = w.view(k, self.in_features, self.out_features)
         else:
             wt = w.view(k, self.out_features, self.in_features).transpose(1, 2)
-        if x.dim() == 2:
-            x = x.expand(k, *x.shape)
         if not self.has_bias:
-            return torch.bmm(x, wt)
-        b = torch.matmul(buf["bias_select"], p["bias_theta"]).view(k, 1, self.out_features)
-        return torch.baddbmm(b, x, wt)
+            return wt, None
+        return wt, torch.matmul(buf["bias_select"], p["bias_theta"]).view(k, 1, self.out_features)
+
+    def forward(self, x: Tensor) -> Tensor:
+        wt, b = self.expand()
+        if x.dim() == 2:
+            x = x.expand(self.k, *x.shape)
+        return torch.bmm(x, wt) if b is None else torch.baddbmm(b, x, wt)
 
 
 class StackedRegularLinear(_Stacked):
