@@ -108,6 +108,22 @@ def test_demand_is_the_spring_force_per_stance_leg(solo):
         force_profile(gait, lambda r: np.zeros_like(r))
 
 
+@pytest.mark.parametrize("speed", [0.6, 1.05, 2.1])
+def test_mean_stance_force_carries_the_weight_through_the_period(bolt, speed):
+    """Impulse balance of a periodic orbit: the stance legs' vertical impulse is m·g·T, so the mean
+    vertical force per leg over the stance is m·g·T / (n·T_s) (the weight share a one-leg run asks of
+    a single leg for the whole stance)."""
+    params = params_of(bolt)
+    gait = periodic_gait(params, speed)
+    prof = force_profile(gait, leg_capacity(bolt))
+    weight = params.mass * 9.81
+    expected = weight * gait.period / (params.n_stance_legs * gait.stance_time)
+    assert prof.mean_vertical == pytest.approx(expected, rel=2e-3)
+    summary = prof.summary(weight)
+    assert summary["mean_vertical_force_mg"] == pytest.approx(expected / weight, rel=2e-3)
+    assert 0 < summary["mean_available_mg"] < np.inf
+
+
 @pytest.fixture(scope="module")
 def bolt_feasible(bolt):
     return feasible_gait(params_of(bolt), 1.05, leg_capacity(bolt))

@@ -91,8 +91,16 @@ class ForceProfile:
             "worst_leg_length": self.worst_length,
             "peak_leg_force_mg": float(self.axial.max() / weight),
             "peak_vertical_force_mg": float(self.vertical.max() / weight),
+            "mean_vertical_force_mg": self.mean_vertical / weight,
+            "mean_available_mg": float(np.trapz(self.available, self.time) / self.time[-1] / weight),
             "min_leg_length": float(self.length.min()),
         }
+
+    @property
+    def mean_vertical(self) -> float:
+        """Mean vertical force per stance leg over the stance [N]. On a periodic orbit the stance's
+        vertical impulse carries the weight through the whole period: m·g·T / (n·T_s)."""
+        return float(np.trapz(self.vertical, self.time) / self.time[-1])
 
 
 def force_profile(gait: SlipGait, capacity: Capacity, n_samples: int = _N_SAMPLES) -> ForceProfile:
