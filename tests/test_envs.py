@@ -527,6 +527,23 @@ def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
     assert penalised > 0
 
 
+def test_apex_height_sets_the_reference_orbit():
+    """apex_height=a: the reference's CoM peaks at a·r0 (the paper leaves the apex free; 1.05 by
+    default), a lower apex shortens the flight, and the bound follows the new orbit's Δż."""
+    low, base = make_env("bolt", apex_height=0.98), make_env("bolt")
+    r0 = low.unwrapped.robot.r0
+    assert low.reference.state[:, 2].max() == pytest.approx(0.98 * r0, abs=1e-4)
+    assert base.reference.state[:, 2].max() == pytest.approx(1.05 * r0, abs=1e-4)
+    assert low.reference.gait.flight_time < base.reference.gait.flight_time
+    assert low.config.apex_height == 0.98 and base.config.apex_height == 1.05
+    assert low.bound.rho(10)[5] < base.bound.rho(10)[5]  # Δż_S shrinks with the flight
+    with pytest.raises(ValueError, match="apex_height is chosen by reference 'feasible'"):
+        make_env("bolt", reference="feasible", apex_height=1.0)
+    with pytest.raises(ValueError, match="apex_height must be a positive number"):
+        make_env("bolt", apex_height=-1.0)
+    low.close(); base.close()
+
+
 def test_gait_lever_errors_are_named(tmp_path):
     with pytest.raises(ValueError, match="unknown clock 'stride'; valid: 'none', 'legs'"):
         make_env("bolt", clock="stride")

@@ -128,8 +128,8 @@ class LocomotionEnv(gym.Env):
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
                  stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
-                 flight_reward: float = 0.0, leg_clearance: float = 0.0, render_mode: str | None = None,
-                 sim: SimConfig | None = None):
+                 flight_reward: float = 0.0, leg_clearance: float = 0.0, apex_height: float | None = None,
+                 render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
             raise ValueError(f"robot {self.robot.name!r} declares no feet; the locomotion task needs them")
@@ -148,7 +148,11 @@ class LocomotionEnv(gym.Env):
                              f"height), got {leg_clearance!r}")
         if leg_clearance > 0 and leg_reward == 0:
             raise ValueError("leg_clearance shapes leg_reward's flight target: it needs leg_reward > 0")
-        apex_height = DEFAULT_APEX_HEIGHT
+        if apex_height is not None and reference == "feasible":
+            raise ValueError("apex_height is chosen by reference 'feasible'; give one or the other")
+        if apex_height is not None and not (np.isfinite(apex_height) and apex_height > 0):
+            raise ValueError(f"apex_height must be a positive number (units of r0), got {apex_height!r}")
+        apex_height = DEFAULT_APEX_HEIGHT if apex_height is None else float(apex_height)
         if reference == "feasible":  # the SLIP orbit the robot's legs can best push (replaces k_rel)
             k_rel, apex_height = feasible_reference_params(self.robot.mass, self.robot.r0, self.robot.n_stance_legs,
                                                            float(speed), leg_capacity(self.robot))

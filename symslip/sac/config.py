@@ -38,6 +38,7 @@ class SACConfig:
                                           # | "stance": mid-stride, one stance set on the ground
                                           # | "stride": flight, towards the card's stride_posture
     reference: str = "paper"              # "paper" | "feasible": the SLIP orbit the legs can best push
+    apex_height: float | None = None      # the SLIP reference's apex CoM height [r0] (None: 1.05, or the feasible one's)
     clock: str = "none"                   # "none" (paper) | "legs": per-foot stride phases of the alternating stances
     stance_reward: float = 0.0            # w: r_P × (1 − w·share of the off stance set's feet on the ground); 0: paper
     stance_bound: bool = False            # True: an off-set foot on the ground in the reference's stance ends the episode
@@ -120,6 +121,7 @@ class SACConfig:
                   "eval_episodes": self.eval_episodes >= 1, "time_limit_s": self.time_limit_s >= 0,
                   "stop_eval_length": self.stop_eval_length >= 0,
                   "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0,
+                  "apex_height": self.apex_height is None or self.apex_height > 0,
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "flight_reward": 0 <= self.flight_reward <= 1,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
