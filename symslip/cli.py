@@ -130,8 +130,9 @@ def cmd_report(args) -> int:
 
 
 RUNNING_POLICY = (Path(__file__).resolve().parents[1]
-                  / "experiments/results/time_to_run_bolt_1.05/default_layernorm/seed1/policy.pt")
-"""A committed policy that runs: Bolt at 1.05 m/s, default preset, 215k steps / 16.5 min of training."""
+                  / "experiments/results/gaits/bolt_1.05/gait_feas_leg05_clear3/seed0/policy.pt")
+"""A committed policy that runs on alternating legs: Bolt at 1.05 m/s on the feasible SLIP member
+(gait clock, stance bound, leg_reward, leg_clearance), 355k steps of training."""
 TROT_POLICY = (Path(__file__).resolve().parents[1]
                / "experiments/results/gaits/solo_0.96/gait_sbound/seed1/policy.pt")
 """A committed policy that trots: Solo at 0.96 m/s, default preset (gait clock, stance bound), 155k steps."""
@@ -189,12 +190,12 @@ def cmd_demo(args) -> int:
     if args.policy is None or not Path(args.policy).is_file():
         print(f"no committed policy at {args.policy}: skipping the running example")
         return 0
-    print(f"\nevaluating a committed policy trained longer with the default preset: {args.policy}")
-    ran = evaluate(Path(args.policy), episodes=1, video=out / "running.mp4")
+    print(f"\nthe paper's gait, a committed Bolt policy trained longer: {args.policy}")
+    ran = evaluate(Path(args.policy), episodes=1, video=out / "running.mp4", grf=out / "running_grf.png")
     (out / "running_eval.json").write_text(json.dumps(ran, indent=2))
     print(f"  {ran['robot']}: {ran['episode_length']:.0f} steps inside the SLIP bound (of at most "
           f"{ran['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
-          f"{ran['symmetry_error']:.1e}; gait video {ran['video']}")
+          f"{ran['symmetry_error']:.1e}, gait {describe_gait(ran['gait'])}; video {ran['video']}, forces {ran['grf']}")
     if args.trot is not None and Path(args.trot).is_file():
         print(f"\nthe paper's gait, a committed Solo policy of today's default preset: {args.trot}")
         trot = evaluate(Path(args.trot), episodes=1, video=out / "trot.mp4", grf=out / "trot_grf.png")
@@ -386,7 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--steps", type=int, default=40_000, help="training env steps")
     d.add_argument("--time-limit", type=float, default=120.0, help="training wall-clock cap [s]")
     d.add_argument("--policy", type=Path, default=RUNNING_POLICY,
-                   help="a trained policy.pt evaluated (one episode, video) at the end (default: a committed Bolt one)")
+                   help="a trained policy.pt evaluated (one episode, video, GRF figure) at the end (default: a committed Bolt run)")
     d.add_argument("--trot", type=Path, default=TROT_POLICY,
                    help="then a trotting policy.pt (one episode, video, GRF figure; default: a committed Solo one)")
     d.set_defaults(func=cmd_demo)
