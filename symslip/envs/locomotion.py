@@ -66,6 +66,10 @@ from symslip.slip import DEFAULT_APEX_HEIGHT, SlipParams, feasible_reference_par
 from symslip.slip import reference as slip_reference
 
 
+LEG_REWARD_SCALE = 0.25
+"""``leg_reward``: the default length scale σ of its foot-tracking kernel (``leg_scale``), as a fraction of the leg's rest length r0."""
+
+
 @dataclass(frozen=True)
 class LocomotionConfig:
     """Task settings; defaults are the paper's."""
@@ -91,6 +95,7 @@ class LocomotionConfig:
     flight_bound: bool = False
     flight_reward: float = 0.0
     leg_clearance: float = 0.0
+    leg_scale: float = LEG_REWARD_SCALE
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -107,8 +112,6 @@ STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
 FLIGHT_BOUND_MARGIN_S = 0.025
 """``flight_bound``: feet may touch down this early before, and lift off this late after, the reference's stance [s]."""
-LEG_REWARD_SCALE = 0.25
-"""``leg_reward``: the length scale σ of its foot-tracking kernel, as a fraction of the leg's rest length r0."""
 
 
 def _check_lever(name: str, value: str) -> str:
@@ -128,7 +131,8 @@ class LocomotionEnv(gym.Env):
                  action: str = "torque", observation: str = "paper", start: str = "apex",
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
                  stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
-                 flight_reward: float = 0.0, leg_clearance: float = 0.0, apex_height: float | None = None,
+                 flight_reward: float = 0.0, leg_clearance: float = 0.0, leg_scale: float = LEG_REWARD_SCALE,
+                 apex_height: float | None = None,
                  render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
@@ -146,6 +150,8 @@ class LocomotionEnv(gym.Env):
         if not 0.0 <= float(leg_clearance) < self.robot.r0:
             raise ValueError(f"leg_clearance must be in [0, r0 = {self.robot.r0}) m (0: the SLIP foot's own "
                              f"height), got {leg_clearance!r}")
+        if not (np.isfinite(leg_scale) and leg_scale > 0):
+            raise ValueError(f"leg_scale must be a positive fraction of r0, got {leg_scale!r}")
         if leg_clearance > 0 and leg_reward == 0:
             raise ValueError("leg_clearance shapes leg_reward's flight target: it needs leg_reward > 0")
         if apex_height is not None and reference == "feasible":
@@ -163,7 +169,7 @@ class LocomotionEnv(gym.Env):
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
                                        float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound),
-                                       float(flight_reward), float(leg_clearance))
+                                       float(flight_reward), float(leg_clearance), float(leg_scale))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -312,7 +318,7 @@ class LocomotionEnv(gym.Env):
 
     def leg_tracking(self, q: np.ndarray, step: int) -> float:
         """``leg_reward``'s kernel: the mean over the feet of the set carrying ``step``'s SLIP cycle of
-        exp(−‖e‖² / σ²), σ = LEG_REWARD_SCALE · r0, e = foot − target in the sagittal plane: x the hip's
+        exp(−‖e‖² / σ²), σ = leg_scale · r0 (LEG_REWARD_SCALE by default), e = foot − target in the sagittal plane: x the hip's
         plus the SLIP leg's, z the SLIP foot's height above the ground (0 in stance; in flight the
         reference CoM's height plus the leg's, plus the clearance) plus the foot's radius. (The height
         is the SLIP foot's own, not the leg's from the robot's CoM: a CoM below the reference's would
@@ -320,7 +326,7 @@ class LocomotionEnv(gym.Env):
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
         dx, height = self._slip_legs[0][step], self._slip_legs[1][step] + self.sim.config.foot_radius
-        sigma = LEG_REWARD_SCALE * self.reference.params.r0
+        sigma = self.config.leg_scale * self.reference.params.r0
         k = []
         for f in np.flatnonzero(self.carrying(step)):
             foot = data.oMf[self._feet[f]].translation
