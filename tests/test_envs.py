@@ -527,6 +527,21 @@ def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
     assert penalised > 0
 
 
+def test_leg_scale_is_the_kernel_width():
+    """leg_scale=s: k = exp(−‖e‖²/(s·r0)²), so for Bolt's one carrying foot ln k scales as 1/s²;
+    a wider kernel still scores a foot far from its target (a tucked leg)."""
+    narrow = make_env("bolt", action="pd", clock="legs", leg_reward=0.5)
+    wide = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, leg_scale=0.5)
+    narrow.reset(seed=0), wide.reset(seed=0)  # the same leading side: the same carrying foot
+    q = narrow.sim.get_state()[0].copy()
+    kn, kw = narrow.leg_tracking(q, 3), wide.leg_tracking(q, 3)
+    assert 0 < kn < kw < 1
+    assert np.log(kw) == pytest.approx(np.log(kn) * (0.25 / 0.5) ** 2, rel=1e-9)
+    with pytest.raises(ValueError, match="leg_scale must be a positive fraction of r0"):
+        make_env("bolt", leg_reward=0.5, leg_scale=0.0)
+    narrow.close(); wide.close()
+
+
 def test_apex_height_sets_the_reference_orbit():
     """apex_height=a: the reference's CoM peaks at a·r0 (the paper leaves the apex free; 1.05 by
     default), a lower apex shortens the flight, and the bound follows the new orbit's Δż."""
