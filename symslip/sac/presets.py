@@ -1,6 +1,9 @@
 """Presets: named whole configurations. ``paper`` is the paper's exact setup (SACConfig's defaults);
 ``default`` is the best combination measured with ``experiments/time_to_run.py`` (README table),
-with per-robot additions where the best measured differs between robots (``ROBOT_PRESETS``)."""
+with per-robot additions where the best measured differs between robots (``ROBOT_PRESETS``);
+``gait`` is ``default`` plus the levers under which Bolt runs on alternating legs (the feasible SLIP
+member, the gait clock, the stance bound and the swing-leg reward: 3 of 5 seeds run, 2 of them in
+≥ 4 of 5 fresh episodes), kept apart from ``default`` until it learns in more seeds."""
 from __future__ import annotations
 
 from symslip.sac.config import SACConfig
@@ -15,11 +18,16 @@ PRESETS: dict[str, dict] = {
         "eval_interval": 5_000,
     },
 }
+PRESETS["gait"] = dict(PRESETS["default"])  # default + the levers under which Bolt runs (README, Gaits)
+_TROT = {"clock": "legs", "stance_bound": True}
 ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     # Solo trots with the gait clock and the stance bound (the card's diagonal pairs alternating in
     # the SLIP stances; without SLIP there is no stance to keep them to). Bolt's one leg cannot carry
-    # the paper's SLIP stance (2.03x its force), so Bolt keeps the hop.
-    "default": {("solo", "slip"): {"clock": "legs", "stance_bound": True}},
+    # the paper's SLIP stance (1.77 m·g asked for the whole stance, 1.65 available), so in `default`
+    # Bolt keeps the hop; `gait` puts it on the feasible SLIP member, where it runs.
+    "default": {("solo", "slip"): _TROT},
+    "gait": {("solo", "slip"): _TROT,
+             ("bolt", "slip"): {**_TROT, "leg_reward": 0.5, "leg_clearance": 0.03, "reference": "feasible"}},
 }
 """Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
 DEFAULT_PRESET = "default"
