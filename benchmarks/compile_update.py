@@ -14,6 +14,7 @@ import torch
 
 from symslip import load_robot, robot_symmetry
 from symslip.sac import Replay, SACAgent, make_networks, sac_update
+from timing import interleaved_times
 
 
 def main() -> None:
@@ -38,13 +39,7 @@ def main() -> None:
     compile_s = time.perf_counter() - t
     for _ in range(3):
         fns["eager"]()
-    times: dict[str, list[float]] = {k: [] for k in fns}
-    for _ in range(args.rounds):
-        for name, fn in fns.items():
-            t = time.perf_counter()
-            for _ in range(args.updates):
-                fn()
-            times[name].append((time.perf_counter() - t) / args.updates)
+    times = interleaved_times(fns, args.rounds, args.updates)
     eager, comp = (statistics.median(times[k]) for k in ("eager", "compiled"))
     print(f"SAC update, plain 2x256, batch 256, 1 thread: eager {1e3 * eager:.2f} ms, torch.compile "
           f"{1e3 * comp:.2f} ms ({comp / eager:.2f}x eager), first compiled calls {compile_s:.0f} s")

@@ -46,6 +46,7 @@ from symslip.nets.equivariant import EquivariantLinear
 from symslip.sac import Replay, SACAgent, make_networks, preset_config, sac_update
 from symslip.sac.reference import TwoCriticAgent, two_call_sac_update
 from symslip.sac.trainer import make_config_env
+from timing import interleaved_times
 
 GEMMS = {"mm", "bmm", "addmm", "baddbmm"}
 NORM_ACT = {"native_layer_norm", "native_layer_norm_backward", "clamp_min", "relu", "threshold_backward"}
@@ -253,13 +254,7 @@ def main() -> None:
     for fn in fns.values():
         for _ in range(3):
             fn()
-    times: dict[str, list[float]] = {name: [] for name in fns}
-    for _ in range(args.rounds):
-        for name, fn in fns.items():
-            t = time.perf_counter()
-            for _ in range(args.updates):
-                fn()
-            times[name].append((time.perf_counter() - t) / args.updates)
+    times = interleaved_times(fns, args.rounds, args.updates)
     med = {k: statistics.median(v) for k, v in times.items()}
     low = {k: min(v) for k, v in times.items()}
     print(f"\n2. wall time per update (replay sample included), {args.rounds} interleaved rounds of "

@@ -11,10 +11,8 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDict
 from torch import Tensor, nn
-from torchrl.modules import TanhNormal
 
-ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
-"""(actor, obs, mean, log_std) -> scalar added to the actor loss (e.g. :class:`SymmetryLoss`)."""
+from symslip.sac.update import ActorRegulariser, SACAgent, _step, actor_alpha_step
 
 
 class TwoCriticAgent(nn.Module):
@@ -33,29 +31,13 @@ class TwoCriticAgent(nn.Module):
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], **adam)
 
-    def policy(self, obs: Tensor) -> tuple[Tensor, Tensor, TanhNormal]:
-        """(mean, log_std, π(·|obs)) with π = tanh(N(mean, exp(log_std)))."""
-        mean, log_std = self.actor(obs)
-        return mean, log_std, TanhNormal(mean, log_std.exp(), event_dims=1)
-
-    @torch.no_grad()
-    def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
-        """An action of π(·|obs) (tanh of the mean when deterministic)."""
-        mean, log_std = self.actor(obs)
-        return torch.tanh(mean if deterministic else mean + log_std.exp() * torch.randn_like(mean))
-
-    def optim_state_dict(self) -> dict:
-        return {name: getattr(self, name).state_dict() for name in ("actor_opt", "critic_opt", "alpha_opt")}
+    policy = SACAgent.policy  # the same actor, the same methods
+    act = SACAgent.act
+    optim_state_dict = SACAgent.optim_state_dict
 
     def load_optim_state_dict(self, state: dict) -> None:
         for name, s in state.items():
             getattr(self, name).load_state_dict(s)
-
-
-def _step(opt: torch.optim.Optimizer, loss: Tensor, params: list[Tensor] | None = None) -> None:
-    opt.zero_grad(set_to_none=True)
-    loss.backward(inputs=params)
-    opt.step()
 
 
 def two_call_sac_update(agent: TwoCriticAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,
@@ -74,19 +56,9 @@ def two_call_sac_update(agent: TwoCriticAgent, batch: TensorDict, gamma: float, 
     q_loss = sum(F.mse_loss(q(obs, action), y) for q in agent.critics)
     _step(agent.critic_opt, q_loss)
 
-    obs = batch["obs"]
-    mean, log_std, pi = agent.policy(obs)
-    pi_action, logp = pi.rsample_and_log_prob()
-    q_pi = torch.min(*(q(obs, pi_action) for q in agent.critics))
-    actor_loss = (alpha * logp - q_pi).mean()
-    reg = actor_reg(agent.actor, obs, mean, log_std) if actor_reg is not None else torch.zeros(())
-    _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
-
-    alpha_loss = -(agent.log_alpha * (logp.detach() + target_entropy)).mean()
-    _step(agent.alpha_opt, alpha_loss)
-
+    losses = actor_alpha_step(agent, batch["obs"], alpha, target_entropy, actor_reg,
+                              lambda o, a: torch.min(*(q(o, a) for q in agent.critics)))
     with torch.no_grad():
         for target, param in zip(agent.targets.parameters(), agent.critics.parameters()):
             target.lerp_(param, tau)
-    return {"q_loss": q_loss.detach(), "actor_loss": actor_loss.detach(), "sym_loss": reg.detach(),
-            "alpha_loss": alpha_loss.detach(), "alpha": alpha, "entropy": -logp.detach().mean()}
+    return {"q_loss": q_loss.detach(), **losses}

@@ -160,18 +160,24 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
     q_loss = (agent.critics(obs, action) - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
     _step(agent.critic_opt, q_loss)
 
-    obs = batch["obs"]
+    losses = actor_alpha_step(agent, batch["obs"], alpha, target_entropy, actor_reg,
+                              lambda o, a: agent.critics(o, a).amin(0))
+    with torch.no_grad():
+        torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
+    return {"q_loss": q_loss.detach(), **losses}
+
+
+def actor_alpha_step(agent: nn.Module, obs: Tensor, alpha: Tensor, target_entropy: float,
+                     actor_reg: ActorRegulariser | None, q_min: Callable[[Tensor, Tensor], Tensor]) -> dict[str, Tensor]:
+    """The actor and temperature steps of :func:`sac_update` (L_π + L_reg, then L_α), with
+    ``q_min(s, a)`` = min_i Q_i(s, a) of the freshly updated critics; returns their detached losses."""
     mean, log_std, pi = agent.policy(obs)
     pi_action, logp = pi.rsample_and_log_prob()
-    q_pi = agent.critics(obs, pi_action).amin(0)
-    actor_loss = (alpha * logp - q_pi).mean()
+    actor_loss = (alpha * logp - q_min(obs, pi_action)).mean()
     reg = actor_reg(agent.actor, obs, mean, log_std) if actor_reg is not None else torch.zeros(())
     _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
 
     alpha_loss = -(agent.log_alpha * (logp.detach() + target_entropy)).mean()
     _step(agent.alpha_opt, alpha_loss)
-
-    with torch.no_grad():
-        torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
-    return {"q_loss": q_loss.detach(), "actor_loss": actor_loss.detach(), "sym_loss": reg.detach(),
-            "alpha_loss": alpha_loss.detach(), "alpha": alpha, "entropy": -logp.detach().mean()}
+    return {"actor_loss": actor_loss.detach(), "sym_loss": reg.detach(), "alpha_loss": alpha_loss.detach(),
+            "alpha": alpha, "entropy": -logp.detach().mean()}
