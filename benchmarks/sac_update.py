@@ -16,6 +16,7 @@ import torch
 
 from symslip import load_robot, robot_symmetry
 from symslip.sac import Augment, Replay, SACAgent, SACConfig, SymmetryLoss, make_networks, parse_symmetry, sac_update
+from timing import interleaved_times
 
 MODES = ("none", "loss", "augment", "equivariant", "loss+augment+equivariant")
 
@@ -40,14 +41,7 @@ def time_updates(rounds: int, updates: int) -> dict[str, list[float]]:
     for fn in fns.values():  # warm up
         for _ in range(5):
             fn()
-    times: dict[str, list[float]] = {mode: [] for mode in MODES}
-    for _ in range(rounds):
-        for mode, fn in fns.items():
-            t = time.perf_counter()
-            for _ in range(updates):
-                fn()
-            times[mode].append((time.perf_counter() - t) / updates)
-    return times
+    return interleaved_times(fns, rounds, updates)
 
 
 def env_steps_per_second(steps: int, symmetry: str) -> tuple[float, float]:
