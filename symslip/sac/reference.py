@@ -3,8 +3,6 @@ equivalence tests and ``benchmarks/update_flops.py`` compare the batched update 
 math, each critic and each target evaluated by its own calls). Not used in training."""
 from __future__ import annotations
 
-import copy
-import math
 from collections.abc import Callable
 
 import torch
@@ -12,7 +10,7 @@ import torch.nn.functional as F
 from tensordict import TensorDict
 from torch import Tensor, nn
 
-from symslip.sac.update import ActorRegulariser, SACAgent, _step, actor_alpha_step
+from symslip.sac.update import ActorRegulariser, SACAgent, _step, actor_alpha_step, assemble_agent
 
 
 class TwoCriticAgent(nn.Module):
@@ -22,14 +20,7 @@ class TwoCriticAgent(nn.Module):
     def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
                  lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
         super().__init__()
-        self.actor = actor.to(device)
-        self.critics = nn.ModuleList([critic1, critic2]).to(device)
-        self.targets = copy.deepcopy(self.critics).requires_grad_(False)
-        self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
-        adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), **adam)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], **adam)
+        assemble_agent(self, actor, nn.ModuleList([critic1, critic2]), lr, init_alpha, device)
 
     policy = SACAgent.policy  # the same actor, the same methods
     act = SACAgent.act

@@ -16,6 +16,20 @@ ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
 """(actor, obs, mean, log_std) -> scalar added to the actor loss (e.g. :class:`SymmetryLoss`)."""
 
 
+def assemble_agent(agent: nn.Module, actor: nn.Module, critics: nn.Module, lr: float, init_alpha: float,
+                   device: torch.device | str) -> None:
+    """Give ``agent`` its SAC parts: the actor, the twin ``critics`` (one module holding both), their
+    Polyak targets, log α, and one Adam per loss."""
+    agent.actor = actor.to(device)
+    agent.critics = critics.to(device)
+    agent.targets = copy.deepcopy(agent.critics).requires_grad_(False)
+    agent.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
+    adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
+    agent.actor_opt = torch.optim.Adam(agent.actor.parameters(), **adam)
+    agent.critic_opt = torch.optim.Adam(agent.critics.parameters(), **adam)
+    agent.alpha_opt = torch.optim.Adam([agent.log_alpha], **adam)
+
+
 class SACAgent(nn.Module):
     """Actor, critics q1 q2, target critics (Polyak copies), log α, and one Adam per loss.
 
@@ -29,14 +43,7 @@ class SACAgent(nn.Module):
     def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
                  lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
         super().__init__()
-        self.actor = actor.to(device)
-        self.critics = CriticEnsemble([critic1, critic2]).to(device)
-        self.targets = copy.deepcopy(self.critics).requires_grad_(False)
-        self.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
-        adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), **adam)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), **adam)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], **adam)
+        assemble_agent(self, actor, CriticEnsemble([critic1, critic2]), lr, init_alpha, device)
         self._register_load_state_dict_pre_hook(self._stack_two_critic_state)
 
     def _stack_two_critic_state(self, state: dict, prefix: str, *_) -> None:
