@@ -308,10 +308,10 @@ class LocomotionEnv(gym.Env):
         the flight's phase: the full clearance at the other leg's lift-off, none at touch-down)."""
         ref, gait = self.reference, self.reference.gait
         r0, theta = ref.params.r0, gait.touchdown_angle
+        st = ref.in_stance
         dx = np.full(ref.n_steps, r0 * np.sin(theta))
         height = np.maximum(0.0, ref.state[:, 2] - r0 * np.cos(theta))
-        height += self.config.leg_clearance * np.cos(ref.phase / 2) * ~ref.in_stance
-        st = ref.in_stance
+        height += self.config.leg_clearance * np.cos(ref.phase / 2) * ~st
         dx[st] = ref.cycle[st] * gait.stride_length + gait.foot_x - ref.state[st, 0]
         height[st] = 0.0
         return dx, height
