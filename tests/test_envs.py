@@ -124,7 +124,7 @@ def test_same_seed_same_rollout_and_independent_envs():
 
 LEVERS_ON = {"action": "pd", "observation": "joint_velocity", "start": "flight"}
 LATERAL = {**LEVERS_ON, "observation": "lateral"}
-GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5, "leg_reward": 0.5, "leg_clearance": 0.04}
+GAIT = {**LEVERS_ON, "clock": "legs", "stance_reward": 0.5, "leg_reward": 0.5, "leg_clearance": 0.04, "swing_reward": 0.5}
 WIDE = {**GAIT, "start": "wide"}
 STANCE = {**GAIT, "start": "stance"}
 STRIDE = {**GAIT, "start": "stride"}
@@ -476,6 +476,50 @@ def test_leg_clearance_raises_the_flight_target_from_lift_off_to_touch_down_only
     base.close(); lifted.close()
 
 
+def test_swing_reward_scales_r_p_in_stance_by_the_off_set_on_its_swing_path():
+    """swing_reward=w: r(w) = r(0)·(1 − w + w·kernel) at the reference's stance steps, r(0) in its
+    flights; the path runs from the SLIP's lift-off point behind the hip to its touch-down point
+    ahead, leg_clearance above the ground, and a foot on it scores 1, a tucked one less."""
+    h = 0.03
+    actions = np.random.default_rng(3).uniform(-0.5, 0.5, (80, 6))
+    kernels = []
+    for r0, r1, env, _ in weighted_steps("swing_reward", 5, actions, clock="legs", leg_reward=0.5, leg_clearance=h):
+        if env.reference.in_stance[env._step]:
+            kernel = env.swing_tracking(env.sim.get_state()[0], env._step)
+            assert 0.0 <= kernel <= 1.0
+            assert r1 == pytest.approx(r0 * (1 - 0.5 + 0.5 * kernel), abs=1e-12)
+            kernels.append(kernel)
+        else:
+            assert r1 == r0
+            with pytest.raises(ValueError, match="in flight"):
+                env.swing_tracking(env.sim.get_state()[0], env._step)
+    assert len(kernels) > 5 and np.ptp(kernels) > 0.05
+    env = make_env("bolt", action="pd", clock="legs", leg_reward=0.5, leg_clearance=h, swing_reward=0.5)
+    ref, (dx, height) = env.reference, env._swing_legs
+    st = ref.in_stance
+    assert np.isnan(dx[~st]).all() and np.isnan(height[~st]).all() and np.all(height[st] == h)
+    reach = ref.params.r0 * np.sin(ref.gait.touchdown_angle)
+    first = np.flatnonzero(st[1:] & ~st[:-1])[0] + 1  # the first stance, step by step
+    stance = np.arange(first, first + np.flatnonzero(~st[first:])[0])
+    assert dx[stance[0]] == pytest.approx(-reach, rel=0.05) and dx[stance[-1]] == pytest.approx(reach, rel=0.05)
+    assert np.all(np.diff(dx[stance]) > 0)  # behind the hip to ahead of it
+    # A posture with the off foot placed on the path by IK scores 1; tucking it scores less.
+    env.reset(seed=0)
+    step = stance[len(stance) // 2]
+    off = np.flatnonzero(1.0 - env.carrying(step))
+    offset = np.array([dx[step], 0.0, 0.0])
+    on_path, err = env._stance_pose(env.sim.get_state()[0], ref.state[step], offset, (1.0 - env.carrying(step)).astype(bool))
+    lifted = on_path.copy()
+    lifted[2] += h  # the whole robot up by the clearance: the foot on the path's height
+    assert err < 1e-4
+    assert env.swing_tracking(lifted, step) == pytest.approx(1.0, abs=1e-3)
+    tucked = lifted.copy()
+    knee = env._leg_dofs[off[0]][-1] + 1  # q index of the off leg's last joint
+    tucked[knee] -= 0.8
+    assert env.swing_tracking(tucked, step) < 0.9
+    env.close()
+
+
 def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only():
     """flight_bound: a foot on the ground in the reference's flight ends the episode (flight_contact)
     except within FLIGHT_BOUND_MARGIN_S of a stance; the same rollout without it goes on."""
@@ -572,6 +616,10 @@ def test_gait_lever_errors_are_named(tmp_path):
         make_env("bolt", leg_reward=0.5, leg_clearance=-0.01)
     with pytest.raises(ValueError, match="leg_clearance .* needs leg_reward > 0"):
         make_env("bolt", leg_clearance=0.03)
+    with pytest.raises(ValueError, match="swing_reward must be in"):
+        make_env("bolt", swing_reward=1.5)
+    with pytest.raises(ValueError, match="swing_reward's path .* needs leg_clearance > 0"):
+        make_env("bolt", leg_reward=0.5, swing_reward=0.5)
     import yaml
 
     from symslip.robots import RobotError, load_robot

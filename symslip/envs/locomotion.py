@@ -45,7 +45,12 @@ carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_t
 on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
 touching down out of turn; ``leg_clearance=h`` raises that flight target by h·cos(φ/2), so it is
-not on the ground right after the other set's lift-off. ``flight_bound=True`` ends the episode (violated dimension
+not on the ground right after the other set's lift-off. ``swing_reward=w`` multiplies r_P by
+1 − w + w·k at the reference's stance steps, k the same kernel for the *off* set's feet on a swing
+path (:meth:`LocomotionEnv.swing_tracking`): from the SLIP's lift-off point behind the hip to its
+next touch-down point ahead of it, ``leg_clearance`` above the ground, so that the set carrying the
+next stance swings forward through this one instead of staying tucked (the flight between two
+stances is too short to reach out from a tuck). ``flight_bound=True`` ends the episode (violated dimension
 ``flight_contact``) where any foot is on the ground in the reference's flight farther than
 FLIGHT_BOUND_MARGIN_S from its stances: the template's flight, no tap or shuffle step in it;
 ``flight_reward=w`` is its soft form, r_P × (1 − w·share of the feet on the ground) at those steps.
@@ -96,6 +101,7 @@ class LocomotionConfig:
     flight_reward: float = 0.0
     leg_clearance: float = 0.0
     leg_scale: float = LEG_REWARD_SCALE
+    swing_reward: float = 0.0
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -132,7 +138,7 @@ class LocomotionEnv(gym.Env):
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
                  stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
                  flight_reward: float = 0.0, leg_clearance: float = 0.0, leg_scale: float = LEG_REWARD_SCALE,
-                 apex_height: float | None = None,
+                 apex_height: float | None = None, swing_reward: float = 0.0,
                  render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
@@ -144,7 +150,8 @@ class LocomotionEnv(gym.Env):
         for name, value in (("action", action), ("observation", observation), ("start", start),
                             ("reference", reference), ("clock", clock)):
             _check_lever(name, value)
-        for name, w in (("stance_reward", stance_reward), ("leg_reward", leg_reward), ("flight_reward", flight_reward)):
+        for name, w in (("stance_reward", stance_reward), ("leg_reward", leg_reward), ("flight_reward", flight_reward),
+                        ("swing_reward", swing_reward)):
             if not 0.0 <= float(w) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1] (0: off, the paper's), got {w!r}")
         if not 0.0 <= float(leg_clearance) < self.robot.r0:
@@ -154,6 +161,9 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"leg_scale must be a positive fraction of r0, got {leg_scale!r}")
         if leg_clearance > 0 and leg_reward == 0:
             raise ValueError("leg_clearance shapes leg_reward's flight target: it needs leg_reward > 0")
+        if swing_reward > 0 and leg_clearance <= 0:
+            raise ValueError("swing_reward's path runs leg_clearance above the ground: it needs leg_clearance > 0 "
+                             "(on the ground it would reward the off set for touching down in the stance)")
         if apex_height is not None and reference == "feasible":
             raise ValueError("apex_height is chosen by reference 'feasible'; give one or the other")
         if apex_height is not None and not (np.isfinite(apex_height) and apex_height > 0):
@@ -169,7 +179,8 @@ class LocomotionEnv(gym.Env):
                                        int(max_episode_steps), float(reset_noise), float(k_rel),
                                        action, observation, start, reference, float(apex_height), clock,
                                        float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound),
-                                       float(flight_reward), float(leg_clearance), float(leg_scale))
+                                       float(flight_reward), float(leg_clearance), float(leg_scale),
+                                       float(swing_reward))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -185,7 +196,7 @@ class LocomotionEnv(gym.Env):
         extra = {"paper": [], "joint_velocity": [Field("qdot", rs.parts.joints)],
                  "lateral": [Field("qdot", rs.parts.joints), Field("y_error", rs.parts.lateral)]}[observation]
         self._stance_set, self._set_swap = None, None  # foot -> set index; per element: does it swap the sets
-        if clock != "none" or stance_reward > 0 or stance_bound or leg_reward > 0 or start in ("stance", "stride"):
+        if clock != "none" or stance_reward > 0 or stance_bound or leg_reward > 0 or swing_reward > 0 or start in ("stance", "stride"):
             self._stance_set, self._set_swap = self._alternating_stances(rs)
         if clock == "legs":
             extra += [Field("clock_cos", rs.parts.feet), Field("clock_sin", rs.parts.feet)]
@@ -234,7 +245,7 @@ class LocomotionEnv(gym.Env):
             other[perm] = sign * self.robot.stride_posture
             self._stride_postures = (self.robot.stride_posture, other)
             self._start_steps = np.intersect1d(self._start_steps, self._flight_starts(cycle_steps, self.robot.stride_posture))
-        if start == "stance" or leg_reward > 0:
+        if start == "stance" or leg_reward > 0 or swing_reward > 0:
             self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
             chains = [self._leg_chain(f) for f in self._feet]
             self._leg_dofs = [np.array([self.model.joints[j].idx_v for j in c]) for c in chains]
@@ -242,6 +253,8 @@ class LocomotionEnv(gym.Env):
         self._qd_scale = 1.0 / lim.velocity
         if leg_reward > 0:
             self._slip_legs = self._slip_leg_vectors()
+        if swing_reward > 0:
+            self._swing_legs = self._swing_leg_vectors()
 
     def _alternating_stances(self, rs) -> tuple[np.ndarray, np.ndarray]:
         """The card's two alternating foot sets as a set index per foot, and per group element whether
@@ -316,24 +329,48 @@ class LocomotionEnv(gym.Env):
         height[st] = 0.0
         return dx, height
 
-    def leg_tracking(self, q: np.ndarray, step: int) -> float:
-        """``leg_reward``'s kernel: the mean over the feet of the set carrying ``step``'s SLIP cycle of
-        exp(−‖e‖² / σ²), σ = leg_scale · r0 (LEG_REWARD_SCALE by default), e = foot − target in the sagittal plane: x the hip's
-        plus the SLIP leg's, z the SLIP foot's height above the ground (0 in stance; in flight the
-        reference CoM's height plus the leg's, plus the clearance) plus the foot's radius. (The height
-        is the SLIP foot's own, not the leg's from the robot's CoM: a CoM below the reference's would
-        put that target on the ground mid-flight and reward a tap.)"""
+    def _swing_leg_vectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """``swing_reward``'s path at every reference step: foot minus hip along x, −r0·sin θ·cos(π·s)
+        (θ the touch-down angle, s ∈ [0, 1) the stance's progress: from the SLIP's lift-off point
+        behind the hip to its touch-down point ahead), and the foot's height, leg_clearance (where
+        leg_reward's flight target starts). Flight steps carry no path (NaN)."""
+        ref, gait = self.reference, self.reference.gait
+        st = ref.in_stance
+        progress = (ref.phase - np.pi) / np.pi
+        dx = np.where(st, -ref.params.r0 * np.sin(gait.touchdown_angle) * np.cos(np.pi * progress), np.nan)
+        return dx, np.where(st, self.config.leg_clearance, np.nan)
+
+    def _tracking(self, q: np.ndarray, feet: np.ndarray, dx: float, height: float) -> float:
+        """The mean over ``feet`` of exp(−‖e‖² / σ²), σ = leg_scale · r0, e = foot − target in the
+        sagittal plane: x the hip's plus ``dx``, z ``height`` plus the foot's radius."""
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
-        dx, height = self._slip_legs[0][step], self._slip_legs[1][step] + self.sim.config.foot_radius
+        height += self.sim.config.foot_radius
         sigma = self.config.leg_scale * self.reference.params.r0
         k = []
-        for f in np.flatnonzero(self.carrying(step)):
+        for f in feet:
             foot = data.oMf[self._feet[f]].translation
             hip = data.oMi[self._leg_tops[f]].translation
             e = np.array([foot[0] - hip[0] - dx, foot[2] - height])
             k.append(np.exp(-float(e @ e) / sigma**2))
         return float(np.mean(k))
+
+    def leg_tracking(self, q: np.ndarray, step: int) -> float:
+        """``leg_reward``'s kernel (:meth:`_tracking`) for the feet of the set carrying ``step``'s SLIP
+        cycle, on the SLIP leg: x the SLIP leg's, z the SLIP foot's height above the ground (0 in
+        stance; in flight the reference CoM's height plus the leg's, plus the clearance). (The height
+        is the SLIP foot's own, not the leg's from the robot's CoM: a CoM below the reference's would
+        put that target on the ground mid-flight and reward a tap.)"""
+        dx, height = self._slip_legs[0][step], self._slip_legs[1][step]
+        return self._tracking(q, np.flatnonzero(self.carrying(step)), dx, height)
+
+    def swing_tracking(self, q: np.ndarray, step: int) -> float:
+        """``swing_reward``'s kernel (:meth:`_tracking`) at a stance step of the reference for the feet
+        of the off set (those that carry the next stance) on the swing path (:meth:`_swing_leg_vectors`)."""
+        if not self.reference.in_stance[step]:
+            raise ValueError(f"swing_tracking: reference step {step} is in flight, where the swing path has no target")
+        dx, height = self._swing_legs[0][step], self._swing_legs[1][step]
+        return self._tracking(q, np.flatnonzero(1.0 - self.carrying(step)), dx, height)
 
     def _slip_foot(self, step: int) -> np.ndarray:
         """SLIP foot point minus CoM at a stance step, in the sagittal plane: along −F at the leg's
@@ -548,6 +585,8 @@ class LocomotionEnv(gym.Env):
                 r_P *= 1.0 - self.config.stance_reward * off_down / float((1.0 - carrying).sum())
             if self.config.leg_reward > 0:
                 r_P *= 1.0 - self.config.leg_reward * (1.0 - self.leg_tracking(q, self._step))
+            if self.config.swing_reward > 0 and self.reference.in_stance[self._step]:
+                r_P *= 1.0 - self.config.swing_reward * (1.0 - self.swing_tracking(q, self._step))
             if self._stance_bound and self.reference.in_stance[self._step] and off_down > 0:
                 inside, violated = False, (*violated, "stance_legs")
         if self.config.flight_reward > 0 and self._airborne[self._step]:

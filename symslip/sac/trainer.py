@@ -72,7 +72,8 @@ def make_config_env(config: SACConfig, render_mode: str | None = None) -> gym.En
                     clock=config.clock, stance_reward=config.stance_reward,
                     stance_bound=config.stance_bound, leg_reward=config.leg_reward,
                     flight_bound=config.flight_bound, flight_reward=config.flight_reward,
-                    leg_clearance=config.leg_clearance, leg_scale=config.leg_scale, apex_height=config.apex_height, **config.env_kwargs)
+                    leg_clearance=config.leg_clearance, leg_scale=config.leg_scale, apex_height=config.apex_height,
+                    swing_reward=config.swing_reward, **config.env_kwargs)
 
 
 def resolve_device(name: str) -> torch.device:
