@@ -632,8 +632,11 @@ def test_cli_train_eval_resume(tmp_path, capsys):
     assert cli(["eval", out, "--episodes", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert {"episode_length", "return", "forward_speed", "cost_of_transport", "symmetry_error"} <= set(result)
+    # A finished run keeps a checkpoint where it stopped, so more steps continue from there.
+    assert load_checkpoint(latest_checkpoint(tmp_path / "cli"))["step"] == 304
     assert cli(["train", "--resume", out, "--steps", "400", "--no-progress"]) == 0
     assert json.loads((tmp_path / "cli" / "config.json").read_text())["total_steps"] == 400
+    assert load_checkpoint(latest_checkpoint(tmp_path / "cli"))["step"] == 400
     assert cli(["train", "--resume", out, "--robot", "solo", "--steps", "500"]) == 2
     assert "is from robot 'bolt'" in capsys.readouterr().err
 

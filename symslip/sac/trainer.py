@@ -8,7 +8,9 @@ Run folder::
     eval.csv         every ``eval_interval`` steps: deterministic episodes on held-aside seeds at the task's ε
                      (step, wall_s, mean/min/max length, mean return)
     tb/              TensorBoard events of the same scalars
-    checkpoints/     the latest checkpoint and a ``latest`` pointer (atomic)
+    checkpoints/     the latest checkpoint and a ``latest`` pointer (atomic); a finished run
+                     (steps, budget or ``stop_eval_length`` reached) saves one where it stopped,
+                     so resuming it with more steps continues from there
     policy.pt        the final actor, also exported to a plain MLPActor (``plain_actor``); for a
                      stopped run, :func:`policy_from_checkpoint` writes it from the latest checkpoint
 
@@ -291,9 +293,8 @@ class Trainer:
         if self.behaviour is not self.agent.actor:
             self.behaviour.load_state_dict(export(self.agent.actor).state_dict())
 
-    def _checkpoint(self, t0: float) -> float:
-        """Pay the owed updates, cut the running episodes, save, restart the collector; returns the
-        new timer origin."""
+    def _cut_and_save(self, t0: float) -> None:
+        """Pay the owed updates, cut the running episodes and save a checkpoint."""
         self._pay_updates()  # only env workers leave updates owed here; saved states never owe one
         if self.nstep is not None:  # pending n-step windows end with their cut episodes
             self._add_rows(self.nstep.flush(self.collector.obs))
@@ -301,6 +302,10 @@ class Trainer:
         self.episode = self.collector.next_episode  # episodes started since the last restart included
         self.elapsed += time.perf_counter() - t0
         self._save()
+
+    def _checkpoint(self, t0: float) -> float:
+        """A checkpoint, then the collector restarted; returns the new timer origin."""
+        self._cut_and_save(t0)
         self._restart()
         return time.perf_counter()
 
@@ -382,9 +387,8 @@ class Trainer:
                     t0 = self._checkpoint(t0)
                 if callback is not None:
                     callback(self.step)
-            self._pay_updates()
-            self.elapsed += time.perf_counter() - t0
             self.stop_reason = stop
+            self._cut_and_save(t0)  # a finished run continues from where it stopped (--resume, more steps)
             self._finish()
         finally:
             bar.close()
