@@ -133,7 +133,7 @@ STRIDE = {**GAIT, "start": "stride"}
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
                                            ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
                                            ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE),
-                                           ("bolt", STRIDE)])
+                                           ("bolt", STRIDE), ("bolt", {**GAIT, "reference": "feasible"})])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -518,6 +518,36 @@ def test_swing_reward_scales_r_p_in_stance_by_the_off_set_on_its_swing_path():
     tucked[knee] -= 0.8
     assert env.swing_tracking(tucked, step) < 0.9
     env.close()
+
+
+def test_flight_starts_clear_the_ground_where_the_nominal_posture_does_not():
+    """On the feasible reference (apex 0.9875 r0) Bolt's nominal posture has its feet in the ground
+    at every flight step; flight starts then use the legs shortened by IK to FLIGHT_START_CLEARANCE
+    at the apex, a mirror-symmetric posture, and no start touches the ground. The paper's reference
+    keeps the nominal posture."""
+    from symslip.envs.locomotion import FLIGHT_START_CLEARANCE
+
+    env = make_env("bolt", action="pd", start="flight", reference="feasible")
+    q = env.robot.neutral_q()
+    flight = np.flatnonzero(env.reference.phase[:len(env.reference.phase) // 4] < np.pi)
+    assert max(env.sim.foot_clearance(env._posed(q, env.reference.state[k])) for k in flight) < 0
+    posture = env._flight_posture
+    for k in range(len(env._group.names)):
+        perm, sign = env._group.joint_map(k, env.robot.n_joints)
+        mirrored = np.empty_like(posture)
+        mirrored[perm] = sign * posture
+        assert mirrored == pytest.approx(posture, abs=1e-12)
+    q[7:] = posture
+    assert env.sim.foot_clearance(env._posed(q, env.reference.state[env._apex_step])) == pytest.approx(
+        FLIGHT_START_CLEARANCE, abs=1e-4)
+    assert len(env._start_steps) > 1
+    for seed in range(8):
+        obs, _ = env.reset(seed=seed)
+        assert env.sim.foot_clearance(env.sim.get_state()[0]) > 0 and not env.sim.contacts().any()
+    env.close()
+    paper = make_env("bolt", action="pd", start="flight")
+    assert paper._flight_posture is None
+    paper.close()
 
 
 def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only():

@@ -116,6 +116,10 @@ WIDE_START_CLEARANCE = 0.005
 """Start "wide": the least foot clearance [m] of a posture (PyBullet reports contacts a little above 0)."""
 STANCE_START_SWING = 1.0
 """Start "stance": the joint-position noise [rad] of the legs off the ground (their swing posture)."""
+FLIGHT_START_CLEARANCE = 0.01
+"""Start "flight": where the nominal posture clears the ground at no flight step (Bolt on the feasible
+reference, whose apex is lower), the legs are shortened by IK until the feet are this far [m] above
+the ground at the apex (:meth:`LocomotionEnv._retracted_posture`)."""
 FLIGHT_BOUND_MARGIN_S = 0.025
 """``flight_bound``: feet may touch down this early before, and lift off this late after, the reference's stance [s]."""
 
@@ -229,12 +233,22 @@ class LocomotionEnv(gym.Env):
         cycle_steps = max(1, int(round(period / self.dt)))
         self._apex_step = int(np.argmax(self.reference.state[:cycle_steps, 2]))  # apex of cycle 0
         self._start_step = self._apex_step
+        self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
+        chains = [self._leg_chain(f) for f in self._feet]
+        self._leg_dofs = [np.array([self.model.joints[j].idx_v for j in c]) for c in chains]
+        self._leg_tops = [c[0] for c in chains]
+        self._flight_posture = None  # start "flight": the nominal posture, unless it clears the ground nowhere
         if start == "apex":
             self._start_steps = np.array([self._apex_step])
         elif start == "stance":
             self._start_steps = self._stance_starts()
         else:
             self._start_steps = self._flight_starts(cycle_steps)
+            if start == "flight" and len(self._start_steps) == 0:
+                self._flight_posture = self._retracted_posture(FLIGHT_START_CLEARANCE)
+                self._start_steps = self._flight_starts(cycle_steps, self._flight_posture)
+            if len(self._start_steps) == 0:
+                self._start_steps = np.array([self._apex_step])
         if start == "stride":
             if self.robot.stride_posture is None:
                 raise ValueError(f"start 'stride' needs the robot card field stride_posture (joint angles of a "
@@ -245,11 +259,6 @@ class LocomotionEnv(gym.Env):
             other[perm] = sign * self.robot.stride_posture
             self._stride_postures = (self.robot.stride_posture, other)
             self._start_steps = np.intersect1d(self._start_steps, self._flight_starts(cycle_steps, self.robot.stride_posture))
-        if start == "stance" or leg_reward > 0 or swing_reward > 0:
-            self._feet = [self.model.getFrameId(f) for f in self.robot.feet]
-            chains = [self._leg_chain(f) for f in self._feet]
-            self._leg_dofs = [np.array([self.model.joints[j].idx_v for j in c]) for c in chains]
-            self._leg_tops = [c[0] for c in chains]
         self._qd_scale = 1.0 / lim.velocity
         if leg_reward > 0:
             self._slip_legs = self._slip_leg_vectors()
@@ -287,15 +296,37 @@ class LocomotionEnv(gym.Env):
 
     def _flight_starts(self, cycle_steps: int, posture: np.ndarray | None = None) -> np.ndarray:
         """Flight steps of cycle 0 (φ < π) where the nominal posture (or ``posture``: then by
-        WIDE_START_CLEARANCE) with the CoM on the reference keeps every foot above the ground (the
-        apex alone when there is none)."""
+        WIDE_START_CLEARANCE) with the CoM on the reference keeps every foot above the ground (none:
+        an empty array)."""
         q = self.robot.neutral_q()
         if posture is not None:
             q[7:] = posture
         margin = 0.0 if posture is None else WIDE_START_CLEARANCE
         steps = [k for k in range(cycle_steps) if self.reference.phase[k] < np.pi
                  and self.sim.foot_clearance(self._posed(q, self.reference.state[k])) > margin]
-        return np.array(steps if steps else [self._apex_step])
+        return np.array(steps, dtype=int)
+
+    def _retracted_posture(self, clearance: float) -> np.ndarray:
+        """The nominal posture with every leg shortened (IK) until its foot is ``clearance`` above the
+        ground with the CoM at the reference's apex, each foot kept at its nominal distance ahead of
+        its hip; averaged over the group, so it stays mirror-symmetric (ValueError if IK fails)."""
+        model, data = self.model, self._data
+        s_S = self.reference.state[self._apex_step]
+        q = self._posed(self.robot.neutral_q(), s_S)
+        pin.framesForwardKinematics(model, data, q)
+        ahead = np.array([[data.oMf[f].translation[0] - data.oMi[h].translation[0], 0.0, 0.0]
+                          for f, h in zip(self._feet, self._leg_tops)])
+        q, err = self._stance_pose(q, s_S, ahead, np.ones(len(self._feet), dtype=bool), height=clearance)
+        if err > 1e-4:
+            raise ValueError(f"start 'flight': no posture of {self.robot.name} puts its feet {clearance} m above the "
+                             f"ground at the reference's apex (IK error {err:.3g} m)")
+        posture = np.zeros(self.robot.n_joints)
+        for k in range(len(self._group.names)):
+            perm, sign = self._group.joint_map(k, self.robot.n_joints)
+            mirrored = np.empty_like(posture)
+            mirrored[perm] = sign * q[7:]
+            posture += mirrored / len(self._group.names)
+        return posture
 
     def _stance_starts(self) -> np.ndarray:
         """Where start "stance" begins: the steps of cycle 0's compression where the SLIP leg pushes
@@ -381,12 +412,14 @@ class LocomotionEnv(gym.Env):
         return -r / force * np.array([fx, 0.0, fz])
 
     def _stance_pose(self, q: np.ndarray, s_S: np.ndarray, offset: np.ndarray, stance: np.ndarray,
-                     iterations: int = 40) -> tuple[np.ndarray, float]:
-        """``q`` with the CoM at s_S[:3] and each ``stance`` foot on the ground, its hip's forward
-        position plus the SLIP leg vector ``offset`` ahead (its lateral position kept; damped least
-        squares on the stance legs' joints); returns it and the largest foot position error [m]."""
+                     iterations: int = 40, height: float = 0.0) -> tuple[np.ndarray, float]:
+        """``q`` with the CoM at s_S[:3] and each ``stance`` foot on the ground (or ``height`` above
+        it), its hip's forward position plus the SLIP leg vector ``offset`` ahead (one per foot, or one
+        for all; its lateral position kept; damped least squares on the stance legs' joints); returns
+        it and the largest foot position error [m]."""
         model, data = self.model, self._data
-        r = self.sim.config.foot_radius
+        r = self.sim.config.foot_radius + height
+        offset = np.broadcast_to(offset, (len(self._feet), 3))
         err = np.inf
         for _ in range(iterations):
             q = self._posed(q, s_S)
@@ -397,7 +430,7 @@ class LocomotionEnv(gym.Env):
                 frame, dofs = self._feet[f], self._leg_dofs[f]
                 hip = data.oMi[self._leg_tops[f]].translation  # the leg's first joint
                 foot = data.oMf[frame].translation
-                e = np.array([hip[0] + offset[0], foot[1], r]) - foot  # sagittal: legs without abduction reach it
+                e = np.array([hip[0] + offset[f][0], foot[1], r]) - foot  # sagittal: legs without abduction reach it
                 err = max(err, float(np.linalg.norm(e)))
                 J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, dofs]
                 dq[dofs] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), e)
@@ -488,6 +521,8 @@ class LocomotionEnv(gym.Env):
         noise = max(self.config.reset_noise, WIDE_START_NOISE) if wide else self.config.reset_noise
         for _ in range(WIDE_START_DRAWS if wide else 1):
             q = robot.neutral_q()
+            if self._flight_posture is not None:
+                q[7:] = self._flight_posture
             if self.config.start == "stride":  # the leading side's, from nominal (λ = 0) to the card's (λ = 1)
                 q[7:] += rng.uniform() * (self._stride_postures[self._lead if lead is None else lead] - q[7:])
             q[7:] += rng.uniform(-noise, noise, robot.n_joints)
