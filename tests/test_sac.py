@@ -542,7 +542,8 @@ def test_presets_and_bad_values_are_named():
     assert not preset_config("default", robot="solo", bound="const").stance_bound  # no SLIP stance to keep
     assert set(PRESETS) >= {"paper", "default", "gait"}
     run = preset_config("gait", robot="bolt")  # default + the levers under which Bolt runs
-    assert (run.reference, run.clock, run.stance_bound, run.leg_reward, run.leg_clearance) == ("feasible", "legs", True, 0.5, 0.03)
+    assert ((run.reference, run.clock, run.stance_bound, run.leg_reward, run.leg_clearance, run.swing_reward)
+            == ("feasible", "legs", True, 0.5, 0.03, 0.5))
     assert run.n_step == default.n_step and run.symmetry == default.symmetry
     assert preset_config("gait", robot="solo") == dataclasses.replace(solo, preset="gait")
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'gait'"):

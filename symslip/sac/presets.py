@@ -2,8 +2,8 @@
 ``default`` is the best combination measured with ``experiments/time_to_run.py`` (README table),
 with per-robot additions where the best measured differs between robots (``ROBOT_PRESETS``);
 ``gait`` is ``default`` plus the levers under which Bolt runs on alternating legs (the feasible SLIP
-member, the gait clock, the stance bound and the swing-leg reward: 3 of 5 seeds run, 2 of them in
-≥ 4 of 5 fresh episodes), kept apart from ``default`` until it learns in more seeds."""
+member, the gait clock, the stance bound, the reward for the leg that carries the stance and the one
+for the swinging leg; README, Gaits)."""
 from __future__ import annotations
 
 from symslip.sac.config import SACConfig
@@ -27,7 +27,8 @@ ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     # Bolt keeps the hop; `gait` puts it on the feasible SLIP member, where it runs.
     "default": {("solo", "slip"): _TROT},
     "gait": {("solo", "slip"): _TROT,
-             ("bolt", "slip"): {**_TROT, "leg_reward": 0.5, "leg_clearance": 0.03, "reference": "feasible"}},
+             ("bolt", "slip"): {**_TROT, "leg_reward": 0.5, "leg_clearance": 0.03, "swing_reward": 0.5,
+                                "reference": "feasible"}},
 }
 """Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
 DEFAULT_PRESET = "default"
