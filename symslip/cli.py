@@ -130,9 +130,9 @@ def cmd_report(args) -> int:
 
 
 RUNNING_POLICY = (Path(__file__).resolve().parents[1]
-                  / "experiments/results/gaits/bolt_1.05/gait_feas_leg05_clear3/seed0/policy.pt")
-"""A committed policy that runs on alternating legs: Bolt at 1.05 m/s on the feasible SLIP member
-(gait clock, stance bound, leg_reward, leg_clearance), 355k steps of training."""
+                  / "experiments/results/gaits/bolt_1.05/gait_swing05_clearstart/seed0/policy.pt")
+"""A committed policy that runs on alternating legs: Bolt at 1.05 m/s, preset gait (the feasible SLIP
+member, gait clock, stance bound, leg_reward, leg_clearance, swing_reward), 115k steps of training."""
 TROT_POLICY = (Path(__file__).resolve().parents[1]
                / "experiments/results/gaits/solo_0.96/gait_sbound/seed1/policy.pt")
 """A committed policy that trots: Solo at 0.96 m/s, default preset (gait clock, stance bound), 155k steps."""
