@@ -254,10 +254,7 @@ class LocomotionEnv(gym.Env):
                 raise ValueError(f"start 'stride' needs the robot card field stride_posture (joint angles of a "
                                  f"mid-flight stride); {self.robot.card_path or self.robot.name} has none")
             swap = int(np.flatnonzero(self._set_swap)[0])  # an element that swaps the sets: the other side's posture
-            perm, sign = self._group.joint_map(swap, self.robot.n_joints)
-            other = np.empty(self.robot.n_joints)
-            other[perm] = sign * self.robot.stride_posture
-            self._stride_postures = (self.robot.stride_posture, other)
+            self._stride_postures = (self.robot.stride_posture, self._mirrored_joints(swap, self.robot.stride_posture))
             self._start_steps = np.intersect1d(self._start_steps, self._flight_starts(cycle_steps, self.robot.stride_posture))
         self._qd_scale = 1.0 / lim.velocity
         if leg_reward > 0:
@@ -320,13 +317,15 @@ class LocomotionEnv(gym.Env):
         if err > 1e-4:
             raise ValueError(f"start 'flight': no posture of {self.robot.name} puts its feet {clearance} m above the "
                              f"ground at the reference's apex (IK error {err:.3g} m)")
-        posture = np.zeros(self.robot.n_joints)
-        for k in range(len(self._group.names)):
-            perm, sign = self._group.joint_map(k, self.robot.n_joints)
-            mirrored = np.empty_like(posture)
-            mirrored[perm] = sign * q[7:]
-            posture += mirrored / len(self._group.names)
-        return posture
+        n = len(self._group.names)
+        return sum((self._mirrored_joints(k, q[7:]) / n for k in range(n)), np.zeros(self.robot.n_joints))
+
+    def _mirrored_joints(self, k: int, x: np.ndarray) -> np.ndarray:
+        """Group element k's image of a joint vector ``x`` (its signed permutation of the joints)."""
+        perm, sign = self._group.joint_map(k, self.robot.n_joints)
+        image = np.empty(self.robot.n_joints)
+        image[perm] = sign * x
+        return image
 
     def _stance_starts(self) -> np.ndarray:
         """Where start "stance" begins: the steps of cycle 0's compression where the SLIP leg pushes
