@@ -534,19 +534,28 @@ def test_presets_and_bad_values_are_named():
     default = preset_config("default", seed=4)
     assert default.seed == 4 and default.action == "pd" and default.n_envs > 1 and default.symmetry == "equivariant"
     assert default.n_step == 3 and default.critic_norm == "layer"
-    assert (default.clock, default.stance_bound) == ("none", False)  # Bolt keeps the hop
+    # Bolt runs: the feasible SLIP member, the gait clock, the stance bound, both leg rewards
+    assert ((default.reference, default.clock, default.stance_bound, default.leg_reward, default.leg_clearance,
+             default.swing_reward) == ("feasible", "legs", True, 0.5, 0.03, 0.5))
     solo = preset_config("default", robot="solo")
     assert (solo.clock, solo.stance_bound) == ("legs", True) and solo.n_step == 3  # Solo trots
+    assert (solo.reference, solo.leg_reward, solo.swing_reward) == ("paper", 0.0, 0.0)
     assert not preset_config("default", robot="solo", stance_bound=False).stance_bound  # fields win
     assert preset_config("paper", robot="solo").clock == "none"
-    assert not preset_config("default", robot="solo", bound="const").stance_bound  # no SLIP stance to keep
-    assert set(PRESETS) >= {"paper", "default", "gait"}
-    run = preset_config("gait", robot="bolt")  # default + the levers under which Bolt runs
-    assert ((run.reference, run.clock, run.stance_bound, run.leg_reward, run.leg_clearance, run.swing_reward)
-            == ("feasible", "legs", True, 0.5, 0.03, 0.5))
-    assert run.n_step == default.n_step and run.symmetry == default.symmetry
-    assert preset_config("gait", robot="solo") == dataclasses.replace(solo, preset="gait")
-    with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'gait'"):
+    for robot in ("bolt", "solo"):  # no SLIP stance to keep
+        const = preset_config("default", robot=robot, bound="const")
+        assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
+    assert set(PRESETS) == {"paper", "default", "gait", "hop"}
+    for robot in ("bolt", "solo"):  # gait: the name sessions 9-10 used for today's default
+        assert preset_config("gait", robot=robot) == dataclasses.replace(preset_config("default", robot=robot),
+                                                                         preset="gait")
+    hop = preset_config("hop", robot="bolt")  # the default before Bolt's running levers
+    assert (hop.reference, hop.clock, hop.stance_bound, hop.leg_reward) == ("paper", "none", False, 0.0)
+    assert dataclasses.replace(hop, preset="default") == dataclasses.replace(
+        default, seed=0, reference="paper", clock="none", stance_bound=False, leg_reward=0.0, leg_clearance=0.0,
+        swing_reward=0.0)
+    assert preset_config("hop", robot="solo") == dataclasses.replace(solo, preset="hop")
+    with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'gait', 'hop'"):
         preset_config("fast")
     with pytest.raises(ValueError, match="exploration"):
         SACConfig(exploration="ou")
@@ -598,26 +607,48 @@ def _bolt_env_available():
 needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.make_env is not importable yet")
 
 
-@needs_bolt
-def test_short_bolt_training_with_the_default_preset_moves_episode_length_and_return(tmp_path):
-    """1 200 steps (300 of them random warm-up) of the default preset lengthen the deterministic
-    policy's episodes on 10 fresh starts and raise their return, against the same seed's policy
-    before any update. Measured (seeds 0–5): 33.5–43.5 steps and returns 23–30 after training,
-    19.1–20.5 steps and 16–18 untrained (which holds the PD posture and falls in the first stance),
-    so the 1.4× and 1.2× margins hold for every seed tried, not only a known-good one. (Random
-    actions last 31.9 steps here but return only 4.8: their torques cost r_P.)"""
+def _short_bolt_training(tmp_path, preset: str):
+    """Bolt trained 1 200 steps (300 of them random warm-up) with ``preset``, and the same seed's policy
+    before any update, each evaluated deterministically on 10 fresh starts."""
     from symslip.sac import preset_config
 
-    config = preset_config("default", robot="bolt", total_steps=1200, warmup_steps=300,
+    config = preset_config(preset, robot="bolt", total_steps=1200, warmup_steps=300,
                            buffer_size=10_000, seed=0, curriculum_steps=600)
     train(config, tmp_path / "bolt", progress=False)
     train(dataclasses.replace(config, total_steps=config.warmup_steps), tmp_path / "untrained", progress=False)
-    result = evaluate(tmp_path / "bolt", episodes=10)
-    before = evaluate(tmp_path / "untrained", episodes=10)
+    return evaluate(tmp_path / "bolt", episodes=10), evaluate(tmp_path / "untrained", episodes=10)
+
+
+@needs_bolt
+def test_short_bolt_training_with_the_hop_preset_moves_episode_length_and_return(tmp_path):
+    """The learner's quick check, on the preset that learns fastest at this budget (Bolt's default
+    before its running levers, the paper's SLIP reference). Measured (seeds 0–5): 33.5–43.5 steps and
+    returns 23–30 after training, 19.1–20.5 steps and 16–18 untrained (which holds the PD posture and
+    falls in the first stance), so the 1.4× and 1.2× margins hold for every seed tried, not only a
+    known-good one. (Random actions last 31.9 steps here but return only 4.8: their torques cost r_P.)"""
+    result, before = _short_bolt_training(tmp_path, "hop")
     assert result["episode_length"] > 1.4 * before["episode_length"]
     assert result["return"] > 1.2 * before["return"]
     assert sum(result["end_reasons"].values()) == 10
     assert all(why == "time limit" or why.endswith((" in stance", " in flight")) for why in result["end_reasons"])
+    assert result["symmetry_error"] < 1e-4
+
+
+@needs_bolt
+def test_short_bolt_training_with_the_default_preset_gets_past_the_first_flight(tmp_path):
+    """The default (Bolt runs: feasible SLIP member, clock, stance bound, leg rewards) learns slowly
+    at first: its evaluations sit at ~15 steps for the first ~10k env steps. 1 200 steps already
+    carry every fresh start through the first flight into the stance. Measured (seeds 0–5, 1 200 and
+    2 400 steps): 15.0 steps in all 10 episodes, every one ended by ż in the first stance, returns
+    5.5–8.3; untrained 3.7–6.4 steps and returns 1.7–3.5 (mostly ended by ẋ in the flight, the PD
+    posture's feet catching the ground), except seed 1's untrained policy (11.8 steps, return 7.1,
+    ended in stance), so the margins below are seed 0's, with room."""
+    result, before = _short_bolt_training(tmp_path, "default")
+    assert result["episode_length"] > 1.8 * before["episode_length"]
+    assert result["return"] > 1.4 * before["return"]
+    assert sum(result["end_reasons"].values()) == 10
+    assert all(why.endswith(" in stance") for why in result["end_reasons"])  # none ends in the flight
+    assert any(why.endswith(" in flight") for why in before["end_reasons"])
     assert result["symmetry_error"] < 1e-4
 
 
