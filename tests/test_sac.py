@@ -704,6 +704,20 @@ def test_bolt_resume_after_kill_is_bit_identical(tmp_path):
     check_resume_after_kill_is_bit_identical(tmp_path, config, None, kill_at=520)
 
 
+@needs_bolt
+def test_bolt_resume_with_the_default_preset_is_bit_identical(tmp_path):
+    """Every mode the default preset uses on Bolt (equivariant nets, LayerNorm critics, 3-step returns,
+    pink noise, 8 envs, PD targets, the ε curriculum, the feasible reference's IK flight starts, the
+    gait clock, the stance bound, both leg rewards), smaller nets and batch. (Measured at full size,
+    ``experiments/resume_check.py``: 30k steps killed at 8k match the straight run exactly.)"""
+    from symslip.sac import preset_config
+
+    config = lambda: preset_config("default", robot="bolt", total_steps=700, warmup_steps=200,  # noqa: E731
+                                   hidden=(64, 64), batch_size=64, buffer_size=10_000, checkpoint_interval=200,
+                                   log_interval=50, eval_interval=200, curriculum_steps=500, seed=3)
+    check_resume_after_kill_is_bit_identical(tmp_path, config, None, kill_at=520)
+
+
 # -- env workers: envs in worker processes, stepped while the learner updates ------------------------------
 
 def warmup_transitions(run_dir, config, env_fn):
