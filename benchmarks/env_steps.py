@@ -45,18 +45,10 @@ def main() -> None:
     print(f"{'robot':6} {'env steps/s':>12} {'raw PyBullet steps/s':>22} {'env/raw':>8}")
     for robot, speed in (("bolt", 1.05), ("solo", 0.60)):
         env = make_env(robot, speed=speed, bound="slip")
-        rng = np.random.default_rng(0)
-        n = env.action_space.shape[0]
-        actions = rng.uniform(-1, 1, (args.steps, n)).astype(np.float32)
-        env.reset(seed=0)
-        t = time.perf_counter()
-        for a in actions:
-            *_, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-        env_rate = args.steps / (time.perf_counter() - t)
+        step_s, reset_s, resets = step_and_reset_times(env, args.steps, 1.0)
+        env_rate = args.steps / (args.steps * step_s + resets * reset_s)
         sim, substeps = env.unwrapped.sim, env.unwrapped.config.substeps
-        torque = np.zeros(n)
+        torque = np.zeros(env.action_space.shape[0])
         t = time.perf_counter()
         for _ in range(args.steps):
             sim.step(torque, substeps)

@@ -43,22 +43,23 @@ def main() -> int:
 
     straight = train(config(), args.out / "straight")
 
-    def kill(step: int) -> None:
-        if step == args.kill_at:
+    def kill(step: int) -> None:  # steps advance by n_envs: kill at the first one past --kill-at
+        if step >= args.kill_at:
             raise KeyboardInterrupt
     try:
         train(config(), args.out / "killed", callback=kill)
+        raise SystemExit(f"resume_check: the run was never killed (no step reached --kill-at {args.kill_at})")
     except KeyboardInterrupt:
         pass
     resumed_from = load_checkpoint(latest_checkpoint(args.out / "killed"))["step"]
     resumed = train(config(), args.out / "killed", resume=True)
     a, b = straight.agent.state_dict(), resumed.agent.state_dict()
+    differing = [k for k in a if not torch.equal(a[k], b[k])]
     evals = [[(row["step"], row["length"]) for row in csv.DictReader(open(args.out / run / "eval.csv"))]
              for run in ("straight", "killed")]
     result = {"preset": args.preset, "robot": args.robot, "steps": args.steps, "killed_at": args.kill_at,
               "resumed_from": resumed_from,
-              "weights_equal": all(torch.equal(a[k], b[k]) for k in a),
-              "differing_tensors": [k for k in a if not torch.equal(a[k], b[k])],
+              "differing_tensors": differing, "weights_equal": not differing,
               "metrics_equal": (args.out / "straight" / "metrics.csv").read_text()
               == (args.out / "killed" / "metrics.csv").read_text(),
               "evaluations_equal": evals[0] == evals[1], "evaluations": len(evals[0])}
