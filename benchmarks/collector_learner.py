@@ -1,9 +1,10 @@
 """End-to-end training throughput: the paper's one-env loop (1 update per env step) against the
 collector with N envs (one batched policy forward) at several replay ratios, and the default-style
 configuration (8 envs, 0.25 updates per step) with its envs in 1 or 2 worker processes that step
-while the learner updates (``env_workers``), side by side in one run.
+while the learner updates (``env_workers``), and the ``default`` preset on 1 torch thread against 2
+(``threads``: one run on both cores), side by side in one run.
 
-    .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt]
+    .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt] [--rounds 1]
 
 Prints env steps/s for each configuration, its ratio to the paper loop, and the share of wall time
 spent in SAC updates (the rest is collection, logging and checkpoints; with env workers, the
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -29,13 +32,18 @@ CONFIGS = {
     "  same, 8 envs in 1 env worker": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 1},
     "  same, 8 envs in 2 env workers": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 2},
     "collector: 16 envs, 0.125 update/step": {"n_envs": 16, "utd_ratio": 0.125},
+    "default preset, 1 torch thread": {"preset": "default", "threads": 1},
+    "default preset, 2 torch threads": {"preset": "default", "threads": 2},
 }
+"""Fields on top of the ``paper`` preset (or of the ``preset`` named)."""
 
 
 def measure(fields: dict, robot: str, steps: int, warmup: int) -> tuple[float, float]:
     """(env steps/s after the warm-up, fraction of that time inside SAC updates)."""
-    config = preset_config("paper", robot=robot, speed={"bolt": 1.05, "solo": 0.96}[robot], total_steps=warmup + steps,
-                           warmup_steps=warmup, checkpoint_interval=10**9, eval_interval=0, **fields)
+    fields = dict(fields)
+    config = preset_config(fields.pop("preset", "paper"), robot=robot, speed={"bolt": 1.05, "solo": 0.96}[robot],
+                           total_steps=warmup + steps, warmup_steps=warmup, checkpoint_interval=10**9,
+                           eval_interval=0, **{"threads": 1, **fields})
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(config, Path(tmp) / "run")
         update, spent, marks = trainer._update, [0.0], {}
@@ -59,13 +67,19 @@ def main() -> None:
     p.add_argument("--robot", default="bolt", choices=["bolt", "solo"])
     p.add_argument("--steps", type=int, default=6000, help="timed env steps (after the warm-up)")
     p.add_argument("--warmup", type=int, default=1000, help="random-action steps before updates start")
+    p.add_argument("--rounds", type=int, default=1, help="rounds over all configurations (median reported)")
+    p.add_argument("--only", default="", help="measure only the configurations whose name contains this")
     args = p.parse_args()
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     torch.set_num_threads(1)
-    results = {name: measure(fields, args.robot, args.steps, args.warmup) for name, fields in CONFIGS.items()}
+    configs = {name: f for name, f in CONFIGS.items() if args.only in name}
+    rounds = [{name: measure(fields, args.robot, args.steps, args.warmup) for name, fields in configs.items()}
+              for _ in range(args.rounds)]
+    results = {name: tuple(statistics.median(r[name][i] for r in rounds) for i in (0, 1)) for name in configs}
     base = next(iter(results.values()))[0]
     print(f"{args.robot}: end-to-end SAC training throughput ({args.steps} steps after {args.warmup} warm-up, "
-          f"torch 1 thread, side by side in one run)")
+          f"torch 1 thread unless named, median of {args.rounds} round(s), side by side in one run; "
+          f"load average {os.getloadavg()[0]:.1f} at the end)")
     for name, (rate, share) in results.items():
         print(f"  {name:<40} {rate:8.0f} env steps/s  {rate / base:5.2f}x  updates {100 * share:4.1f}% of wall time")
 

@@ -54,10 +54,11 @@ def grid(robot: str, speeds, bounds=BOUNDS, symmetries=SYMMETRIES, seeds=range(5
 
 
 def trial_config(spec: dict) -> SACConfig:
-    """The SACConfig of a trial spec: its preset with the trial's fields and the grid's overrides."""
+    """The SACConfig of a trial spec: its preset with the trial's fields and the grid's overrides; one
+    torch thread (a trial holds one CPU of the grid) unless the overrides say otherwise."""
     from symslip.sac import preset_config
 
-    overrides = dict(spec["overrides"])
+    overrides = {"threads": 1, **spec["overrides"]}
     return preset_config(overrides.pop("preset", "default"), **spec["trial"], **overrides)
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -207,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=5_000_000, help="env-step cap per run")
     p.add_argument("--eval-interval", type=int, default=5000)
     p.add_argument("--jobs", type=int, default=1, help="runs trained at the same time")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads per run (default: this machine's cores divided among the jobs)")
     p.add_argument("--final-episodes", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="smoke size: 1 seed, 90 s, default vs paper")
     p.add_argument("--summarise-only", action="store_true",
@@ -219,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
     variants = [parse_variant(v) for v in (args.variant or ["paper=paper", "default=default"])]
     common = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "total_steps": args.steps,
               "time_limit_s": args.budget_s, "eval_interval": args.eval_interval, "stop_eval_length": 1000,
-              "checkpoint_interval": 50_000}
+              "checkpoint_interval": 50_000,
+              "threads": args.threads or max(1, len(os.sched_getaffinity(0)) // args.jobs)}
     jobs = [(args.out / label / f"seed{seed}", preset, {**fields, "seed": seed})
             for label, preset, fields in variants for seed in range(args.first_seed, args.first_seed + args.seeds)]
     if not args.summarise_only:

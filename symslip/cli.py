@@ -273,7 +273,7 @@ def cmd_train(args) -> int:
     from symslip.sac import DEFAULT_PRESET, SACConfig, TrainingDiverged, latest_checkpoint, load_run_config, preset_config, train
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # its buffer-allocation note goes to stdout
-    torch.set_num_threads(1)  # the second core is better spent on the envs (DESIGN.md, "Speed")
+    torch.set_num_threads(1)  # while it builds; the run then takes SACConfig.threads (Trainer.run)
     given = {field: getattr(args, flag) for flag, field in _TRAIN_FLAGS.items() if getattr(args, flag) is not None}
     given.update(parse_set(args.set))
     if args.resume is not None:

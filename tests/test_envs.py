@@ -133,7 +133,9 @@ STRIDE = {**GAIT, "start": "stride"}
 @pytest.mark.parametrize("robot, levers", [("bolt", {}), ("solo", {}), ("bolt", LEVERS_ON), ("solo", LEVERS_ON),
                                            ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
                                            ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE),
-                                           ("bolt", STRIDE), ("bolt", {**GAIT, "reference": "feasible"})])
+                                           ("bolt", STRIDE), ("bolt", {**GAIT, "reference": "feasible"}),
+                                           ("bolt", {**GAIT, "reference": "feasible", "leg_lateral": True}),
+                                           ("solo", {**GAIT, "leg_lateral": True})])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -614,6 +616,31 @@ def test_leg_scale_is_the_kernel_width():
     with pytest.raises(ValueError, match="leg_scale must be a positive fraction of r0"):
         make_env("bolt", leg_reward=0.5, leg_scale=0.0)
     narrow.close(); wide.close()
+
+
+def test_leg_lateral_adds_the_carrying_feet_offset_from_the_com_to_the_kernel():
+    """leg_lateral: k = mean_f exp(−(e_x² + e_z² + e_y²)/σ²), e_y = the carrying set's mean foot y − the
+    CoM's y, so each foot's sagittal score is multiplied by exp(−e_y²/σ²): for Bolt's one foot, the
+    foot under the CoM scores as before, one under its hip less; Solo's diagonal pair straddles it."""
+    import pinocchio as pin
+
+    for robot in ("bolt", "solo"):
+        plain = make_env(robot, action="pd", clock="legs", leg_reward=0.5)
+        lateral = make_env(robot, action="pd", clock="legs", leg_reward=0.5, leg_lateral=True)
+        plain.reset(seed=1), lateral.reset(seed=1)
+        q = plain.sim.get_state()[0].copy()
+        for step in (3, 30):  # in flight and in the stance
+            feet = np.flatnonzero(lateral.carrying(step))
+            k0, k1 = plain.leg_tracking(q, step), lateral.leg_tracking(q, step)
+            data = lateral._data  # its kinematics at q, from the call above
+            e_y = np.mean([data.oMf[lateral._feet[f]].translation[1] for f in feet]) - pin.centerOfMass(lateral.model, data, q)[1]
+            sigma = lateral.config.leg_scale * lateral.reference.params.r0
+            assert k1 == pytest.approx(k0 * np.exp(-e_y**2 / sigma**2), rel=1e-9)
+            if robot == "bolt":  # the nominal posture's foot is under its hip, ~6 cm beside the CoM
+                assert abs(e_y) > 0.04 and k1 < 0.9 * k0
+        plain.close(), lateral.close()
+    with pytest.raises(ValueError, match="leg_lateral .* needs leg_reward > 0"):
+        make_env("bolt", leg_lateral=True)
 
 
 def test_apex_height_sets_the_reference_orbit():

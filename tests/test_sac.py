@@ -405,6 +405,32 @@ def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path):
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
 
 
+def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch):
+    """A run on 2 torch threads ends with the 1-thread run's weights and metrics, bit for bit (GEMMs
+    split their output, not their sums, across threads); the run restores the caller's thread count.
+    threads=0 takes OMP_NUM_THREADS where set, else the process's cores less its env workers."""
+    from symslip.sac.trainer import learner_threads
+
+    runs = {}
+    for threads in (1, 2):
+        config = small_config(total_steps=500, warmup_steps=100, hidden=(256, 256), batch_size=256,
+                              symmetry="equivariant", critic_norm="layer", n_step=3, threads=threads)
+        before = torch.get_num_threads()
+        runs[threads] = train(config, tmp_path / f"t{threads}", env_fn=toy_env(), progress=False)
+        assert torch.get_num_threads() == before
+    a, b = runs[1].agent.state_dict(), runs[2].agent.state_dict()
+    assert runs[1].updates > 200 and all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / "t1" / "metrics.csv").read_text() == (tmp_path / "t2" / "metrics.csv").read_text()
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert learner_threads(small_config(threads=0)) == 3 and learner_threads(small_config(threads=2)) == 2
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    cores = len(__import__("os").sched_getaffinity(0))
+    assert learner_threads(small_config(threads=0)) == cores
+    assert learner_threads(small_config(threads=0, n_envs=4, env_workers=1)) == max(1, cores - 1)
+    with pytest.raises(ValueError, match="SACConfig.threads"):
+        small_config(threads=-1)
+
+
 def test_n_step_returns_match_a_direct_sum_and_lose_no_transition():
     """Every one-step transition comes out exactly once, with R = Σ_{j<k} γ^j r_{t+j}, s' = s_{t+k},
     discount γ^k, k = n unless the episode ended (terminated: done=1; truncated or cut: done=0)."""

@@ -45,7 +45,10 @@ carrying set's feet tracking the SLIP's massless leg (:meth:`LocomotionEnv.leg_t
 on the cycle's foot point, in the flight before it held at the touch-down angle at rest length, so
 the set that carries the next stance is rewarded for reaching out to land, not only punished for
 touching down out of turn; ``leg_clearance=h`` raises that flight target by h·cos(φ/2), so it is
-not on the ground right after the other set's lift-off. ``swing_reward=w`` multiplies r_P by
+not on the ground right after the other set's lift-off; ``leg_lateral=True`` adds the lateral
+offset of the carrying set's mean foot position from the CoM to that kernel's error (the SLIP is
+planar: its foot point lies in the CoM's sagittal plane, so a biped's one stance foot lands under
+the CoM, not under its hip, and a diagonal pair straddles it). ``swing_reward=w`` multiplies r_P by
 1 − w + w·k at the reference's stance steps, k the same kernel for the *off* set's feet on a swing
 path (:meth:`LocomotionEnv.swing_tracking`): from the SLIP's lift-off point behind the hip to its
 next touch-down point ahead of it, ``leg_clearance`` above the ground, so that the set carrying the
@@ -102,6 +105,7 @@ class LocomotionConfig:
     leg_clearance: float = 0.0
     leg_scale: float = LEG_REWARD_SCALE
     swing_reward: float = 0.0
+    leg_lateral: bool = False
 
 
 LEVERS = {"action": ("torque", "pd"), "observation": ("paper", "joint_velocity", "lateral"), "start": ("apex", "flight", "wide", "stance", "stride"),
@@ -142,7 +146,7 @@ class LocomotionEnv(gym.Env):
                  reference: str = "paper", clock: str = "none", stance_reward: float = 0.0,
                  stance_bound: bool = False, leg_reward: float = 0.0, flight_bound: bool = False,
                  flight_reward: float = 0.0, leg_clearance: float = 0.0, leg_scale: float = LEG_REWARD_SCALE,
-                 apex_height: float | None = None, swing_reward: float = 0.0,
+                 apex_height: float | None = None, swing_reward: float = 0.0, leg_lateral: bool = False,
                  render_mode: str | None = None, sim: SimConfig | None = None):
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
         if not self.robot.feet:
@@ -163,6 +167,8 @@ class LocomotionEnv(gym.Env):
                              f"height), got {leg_clearance!r}")
         if not (np.isfinite(leg_scale) and leg_scale > 0):
             raise ValueError(f"leg_scale must be a positive fraction of r0, got {leg_scale!r}")
+        if leg_lateral and leg_reward == 0:
+            raise ValueError("leg_lateral adds a term to leg_reward's kernel: it needs leg_reward > 0")
         if leg_clearance > 0 and leg_reward == 0:
             raise ValueError("leg_clearance shapes leg_reward's flight target: it needs leg_reward > 0")
         if swing_reward > 0 and leg_clearance <= 0:
@@ -184,7 +190,7 @@ class LocomotionEnv(gym.Env):
                                        action, observation, start, reference, float(apex_height), clock,
                                        float(stance_reward), bool(stance_bound), float(leg_reward), bool(flight_bound),
                                        float(flight_reward), float(leg_clearance), float(leg_scale),
-                                       float(swing_reward))
+                                       float(swing_reward), bool(leg_lateral))
         self.render_mode = render_mode
         self.dt = 1.0 / control_hz
         params = SlipParams(mass=self.robot.mass, r0=self.robot.r0, n_stance_legs=self.robot.n_stance_legs,
@@ -370,18 +376,23 @@ class LocomotionEnv(gym.Env):
         dx = np.where(st, -ref.params.r0 * np.sin(gait.touchdown_angle) * np.cos(np.pi * progress), np.nan)
         return dx, np.where(st, self.config.leg_clearance, np.nan)
 
-    def _tracking(self, q: np.ndarray, feet: np.ndarray, dx: float, height: float) -> float:
+    def _tracking(self, q: np.ndarray, feet: np.ndarray, dx: float, height: float, lateral: bool = False) -> float:
         """The mean over ``feet`` of exp(−‖e‖² / σ²), σ = leg_scale · r0, e = foot − target in the
-        sagittal plane: x the hip's plus ``dx``, z ``height`` plus the foot's radius."""
+        sagittal plane: x the hip's plus ``dx``, z ``height`` plus the foot's radius; ``lateral``: e
+        also has y, the feet's mean y minus the CoM's (the same for every foot of the set)."""
         model, data = self.model, self._data
         pin.framesForwardKinematics(model, data, q)
         height += self.sim.config.foot_radius
         sigma = self.config.leg_scale * self.reference.params.r0
+        e_y = 0.0
+        if lateral:
+            com_y = float(pin.centerOfMass(model, data, q)[1])
+            e_y = float(np.mean([data.oMf[self._feet[f]].translation[1] for f in feet])) - com_y
         k = []
         for f in feet:
             foot = data.oMf[self._feet[f]].translation
             hip = data.oMi[self._leg_tops[f]].translation
-            e = np.array([foot[0] - hip[0] - dx, foot[2] - height])
+            e = np.array([foot[0] - hip[0] - dx, foot[2] - height, e_y])
             k.append(np.exp(-float(e @ e) / sigma**2))
         return float(np.mean(k))
 
@@ -390,9 +401,10 @@ class LocomotionEnv(gym.Env):
         cycle, on the SLIP leg: x the SLIP leg's, z the SLIP foot's height above the ground (0 in
         stance; in flight the reference CoM's height plus the leg's, plus the clearance). (The height
         is the SLIP foot's own, not the leg's from the robot's CoM: a CoM below the reference's would
-        put that target on the ground mid-flight and reward a tap.)"""
+        put that target on the ground mid-flight and reward a tap.) With ``leg_lateral``, also the
+        set's mean foot y against the CoM's."""
         dx, height = self._slip_legs[0][step], self._slip_legs[1][step]
-        return self._tracking(q, np.flatnonzero(self.carrying(step)), dx, height)
+        return self._tracking(q, np.flatnonzero(self.carrying(step)), dx, height, self.config.leg_lateral)
 
     def swing_tracking(self, q: np.ndarray, step: int) -> float:
         """``swing_reward``'s kernel (:meth:`_tracking`) at a stance step of the reference for the feet

@@ -50,6 +50,7 @@ class SACConfig:
     leg_clearance: float = 0.0            # h [m]: leg_reward's flight target raised by h·cos(φ/2) (0: the SLIP foot's own height)
     swing_reward: float = 0.0             # w: r_P × (1 − w + w·kernel of the off set's feet on a swing path, behind → ahead of the hip, in stance); 0: paper
     leg_scale: float = 0.25               # σ / r0 of leg_reward's kernel exp(−‖e‖²/σ²) (wider: a signal for a far, tucked foot)
+    leg_lateral: bool = False             # True: leg_reward's kernel also pays for the carrying set's mean foot y at the CoM's (the SLIP's planar foot point)
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
     # symmetry
@@ -75,6 +76,8 @@ class SACConfig:
     exploration: str = "white"            # "white" (SAC's Gaussian) | "pink": colored noise 1/f^noise_beta
     noise_beta: float = 1.0
     device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
+    threads: int = 1                      # torch intra-op threads of the training process (0: one per core it may use,
+                                          # less env_workers); results do not depend on it (tested), only speed
     # bookkeeping
     seed: int = 0
     log_interval: int = 1_000             # env steps between loss rows in metrics.csv / TensorBoard
@@ -124,7 +127,7 @@ class SACConfig:
                   "stop_eval_length": self.stop_eval_length >= 0,
                   "epsilon_start": self.epsilon_start is None or self.epsilon_start > 0,
                   "apex_height": self.apex_height is None or self.apex_height > 0,
-                  "leg_scale": self.leg_scale > 0,
+                  "leg_scale": self.leg_scale > 0, "threads": isinstance(self.threads, int) and self.threads >= 0,
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "flight_reward": 0 <= self.flight_reward <= 1, "swing_reward": 0 <= self.swing_reward <= 1,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),

@@ -17,6 +17,7 @@ PRESETS: dict[str, dict] = {
         "n_envs": 8, "utd_ratio": 0.25, "n_step": 3, "critic_norm": "layer",
         "epsilon_start": 1.5, "curriculum_steps": 100_000,
         "eval_interval": 5_000,
+        "threads": 0,  # every core the process may use: 1.16x end to end on this 2-core machine, same numbers
     },
 }
 _TROT = {"clock": "legs", "stance_bound": True}

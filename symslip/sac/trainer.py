@@ -32,6 +32,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -75,7 +76,7 @@ def make_config_env(config: SACConfig, render_mode: str | None = None) -> gym.En
                     stance_bound=config.stance_bound, leg_reward=config.leg_reward,
                     flight_bound=config.flight_bound, flight_reward=config.flight_reward,
                     leg_clearance=config.leg_clearance, leg_scale=config.leg_scale, apex_height=config.apex_height,
-                    swing_reward=config.swing_reward, **config.env_kwargs)
+                    swing_reward=config.swing_reward, leg_lateral=config.leg_lateral, **config.env_kwargs)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -85,6 +86,17 @@ def resolve_device(name: str) -> torch.device:
     if name == "cuda" and not torch.cuda.is_available():
         raise ValueError("device 'cuda' requested but torch sees no CUDA GPU; use 'cpu' or 'auto'")
     return torch.device(name)
+
+
+def learner_threads(config: SACConfig) -> int:
+    """torch's intra-op threads for a run: ``config.threads``, or for 0 the OMP_NUM_THREADS of the
+    environment where set (schedulers such as Ray set it per trial), else the cores this process may
+    run on less one per env worker (each worker steps its envs on a core of its own)."""
+    if config.threads:
+        return config.threads
+    if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]) > 0:
+        return int(os.environ["OMP_NUM_THREADS"])
+    return max(1, len(os.sched_getaffinity(0)) - config.env_workers)
 
 
 def curriculum_epsilon(config: SACConfig, step: int) -> float | None:
@@ -335,6 +347,8 @@ class Trainer:
         overlap = cfg.env_workers > 0
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
         n = len(collector)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(learner_threads(cfg))  # the numbers do not depend on it, only the speed
         t0 = time.perf_counter()
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
                    dynamic_ncols=True, desc=f"{self.meta['robot']} {cfg.symmetry}")
@@ -393,6 +407,7 @@ class Trainer:
         finally:
             bar.close()
             self.close()
+            torch.set_num_threads(threads)
         return agent
 
     def _finish(self) -> None:
