@@ -1,5 +1,9 @@
 """torch.compile of the SAC update: eager vs compiled ``sac_update`` (plain MLPs, Bolt's dims,
 2×256, batch 256, one torch thread), timed round-robin in one run; compile time reported apart.
+Two ways to compile: the whole update function (graph breaks at every backward and optimizer step),
+and only the networks (actor, critics, targets: each forward one graph, its backward compiled by
+AOTAutograd, ``dynamic=False``), the update itself eager; the latter for the ``default`` preset's
+equivariant nets too.
 
     python benchmarks/compile_update.py [--rounds 20] [--updates 10]
 """
@@ -29,20 +33,29 @@ def main() -> None:
     rng = np.random.default_rng(0)
     buffer.add_batch(rng.normal(size=(5000, n)), rng.uniform(-1, 1, (5000, m)), rng.uniform(size=5000),
                      rng.normal(size=(5000, n)), rng.uniform(size=5000) < 0.01)
-    agents = {name: SACAgent(*make_networks(sym, False, (256, 256))) for name in ("eager", "compiled")}
     compiled = torch.compile(sac_update)
-    fns = {"eager": lambda: sac_update(agents["eager"], buffer.sample(), 0.995, 0.005, -6.0),
-           "compiled": lambda: compiled(agents["compiled"], buffer.sample(), 0.995, 0.005, -6.0)}
-    t = time.perf_counter()
-    for _ in range(3):
-        fns["compiled"]()
-    compile_s = time.perf_counter() - t
-    for _ in range(3):
-        fns["eager"]()
+    fns, compile_s = {}, {}
+    for equivariant in (False, True):
+        tag = "equivariant LayerNorm" if equivariant else "plain"
+        norm = "layer" if equivariant else "none"
+        nets = {name: SACAgent(*make_networks(sym, equivariant, (256, 256), norm)) for name in ("eager", "whole", "nets")}
+        for name in ("actor", "critics", "targets"):
+            setattr(nets["nets"], name, torch.compile(getattr(nets["nets"], name), dynamic=False))
+        fns[f"{tag}: eager"] = lambda a=nets["eager"]: sac_update(a, buffer.sample(), 0.995, 0.005, -6.0)
+        if not equivariant:
+            fns[f"{tag}: whole update compiled"] = lambda a=nets["whole"]: compiled(a, buffer.sample(), 0.995, 0.005, -6.0)
+        fns[f"{tag}: networks compiled"] = lambda a=nets["nets"]: sac_update(a, buffer.sample(), 0.995, 0.005, -6.0)
+    for name, fn in fns.items():
+        t = time.perf_counter()
+        for _ in range(3):
+            fn()
+        compile_s[name] = time.perf_counter() - t
     times = interleaved_times(fns, args.rounds, args.updates)
-    eager, comp = (statistics.median(times[k]) for k in ("eager", "compiled"))
-    print(f"SAC update, plain 2x256, batch 256, 1 thread: eager {1e3 * eager:.2f} ms, torch.compile "
-          f"{1e3 * comp:.2f} ms ({comp / eager:.2f}x eager), first compiled calls {compile_s:.0f} s")
+    print("SAC update, 2x256, batch 256, 1 thread, median of interleaved rounds:")
+    for name, t in times.items():
+        eager = statistics.median(times[name.split(":")[0] + ": eager"])
+        print(f"  {name:<42} {1e3 * statistics.median(t):6.2f} ms  {statistics.median(t) / eager:5.2f}x eager  "
+              f"(first 3 calls {compile_s[name]:.0f} s)")
 
 
 if __name__ == "__main__":

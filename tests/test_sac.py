@@ -560,26 +560,26 @@ def test_presets_and_bad_values_are_named():
     default = preset_config("default", seed=4)
     assert default.seed == 4 and default.action == "pd" and default.n_envs > 1 and default.symmetry == "equivariant"
     assert default.n_step == 3 and default.critic_norm == "layer"
-    # Bolt runs: the feasible SLIP member, the gait clock, the stance bound, both leg rewards
+    # Bolt runs: the feasible SLIP member, the gait clock, the stance bound, both leg rewards, the lateral term
     assert ((default.reference, default.clock, default.stance_bound, default.leg_reward, default.leg_clearance,
-             default.swing_reward) == ("feasible", "legs", True, 0.5, 0.03, 0.5))
+             default.swing_reward, default.leg_lateral) == ("feasible", "legs", True, 0.5, 0.03, 0.5, True))
     solo = preset_config("default", robot="solo")
     assert (solo.clock, solo.stance_bound) == ("legs", True) and solo.n_step == 3  # Solo trots
-    assert (solo.reference, solo.leg_reward, solo.swing_reward) == ("paper", 0.0, 0.0)
+    assert (solo.reference, solo.leg_reward, solo.swing_reward, solo.leg_lateral) == ("paper", 0.0, 0.0, False)
     assert not preset_config("default", robot="solo", stance_bound=False).stance_bound  # fields win
     assert preset_config("paper", robot="solo").clock == "none"
     for robot in ("bolt", "solo"):  # no SLIP stance to keep
         const = preset_config("default", robot=robot, bound="const")
         assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
     assert set(PRESETS) == {"paper", "default", "gait", "hop"}
-    for robot in ("bolt", "solo"):  # gait: the name sessions 9-10 used for today's default
+    for robot in ("bolt", "solo"):  # gait: session 11's default (the name of sessions 9-10), no lateral term
         assert preset_config("gait", robot=robot) == dataclasses.replace(preset_config("default", robot=robot),
-                                                                         preset="gait")
+                                                                         preset="gait", leg_lateral=False)
     hop = preset_config("hop", robot="bolt")  # the default before Bolt's running levers
     assert (hop.reference, hop.clock, hop.stance_bound, hop.leg_reward) == ("paper", "none", False, 0.0)
     assert dataclasses.replace(hop, preset="default") == dataclasses.replace(
         default, seed=0, reference="paper", clock="none", stance_bound=False, leg_reward=0.0, leg_clearance=0.0,
-        swing_reward=0.0)
+        swing_reward=0.0, leg_lateral=False)
     assert preset_config("hop", robot="solo") == dataclasses.replace(solo, preset="hop")
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'gait', 'hop'"):
         preset_config("fast")

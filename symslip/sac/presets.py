@@ -1,10 +1,10 @@
 """Presets: named whole configurations. ``paper`` is the paper's exact setup (SACConfig's defaults);
 ``default`` is the best combination measured with ``experiments/time_to_run.py`` and the gait
 instrument (README), with per-robot additions where the best measured differs between robots
-(``ROBOT_PRESETS``): with the SLIP bound Solo trots and Bolt runs on alternating legs. ``gait`` is the
-same as ``default`` (the name sessions 9–10 trained Bolt's running seeds with); ``hop`` is
-``default`` as it was before Bolt's running levers joined it (Bolt hops; the time-to-run table's
-earlier Bolt rows)."""
+(``ROBOT_PRESETS``): with the SLIP bound Solo trots and Bolt runs on alternating legs. ``gait`` is
+``default`` as it was in session 11, before the leg reward's lateral term joined it (the name
+sessions 9–10 trained Bolt's running seeds with); ``hop`` is ``default`` as it was before Bolt's
+running levers joined it (Bolt hops; the time-to-run table's earlier Bolt rows)."""
 from __future__ import annotations
 
 from symslip.sac.config import SACConfig
@@ -22,17 +22,19 @@ PRESETS: dict[str, dict] = {
 }
 _TROT = {"clock": "legs", "stance_bound": True}
 _RUN = {**_TROT, "reference": "feasible", "leg_reward": 0.5, "leg_clearance": 0.03, "swing_reward": 0.5}
+_RUN_LATERAL = {**_RUN, "leg_lateral": True}
 ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     # Solo trots with the gait clock and the stance bound (the card's diagonal pairs alternating in
     # the SLIP stances; without SLIP there is no stance to keep them to). Bolt's one leg cannot carry
     # the paper's SLIP stance (1.77 m·g asked for the whole stance, 1.65 available), so Bolt runs on
-    # the feasible SLIP member, with rewards for the leg that carries the stance and the swinging one.
-    "default": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN},
+    # the feasible SLIP member, with rewards for the leg that carries the stance (its foot landing
+    # under the CoM, as the planar SLIP's does: leg_lateral) and the swinging one.
+    "default": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN_LATERAL},
+    "gait": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN},
     "hop": {("solo", "slip"): _TROT},
 }
 """Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
-PRESETS["gait"], ROBOT_PRESETS["gait"] = PRESETS["default"], ROBOT_PRESETS["default"]
-PRESETS["hop"] = PRESETS["default"]
+PRESETS["gait"] = PRESETS["hop"] = PRESETS["default"]
 DEFAULT_PRESET = "default"
 
 
