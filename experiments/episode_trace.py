@@ -7,7 +7,8 @@ step against its SLIP bound:
 Panels over time: the CoM height z and vertical velocity ż against the reference with the bound's
 band, the reference's stance shaded; each foot's vertical ground reaction force (in m·g) against the
 reference's per-leg force, the set that carries each stance marked; each leg's joint angles. The
-end reason is in the title. Also writes the trace as CSV next to the figure.
+end reason is in the title; and each foot's lateral offset from the CoM (y_foot − y_G), against which
+``leg_lateral`` scores the carrying set. Also writes the trace as CSV next to the figure.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import torch
 
 from symslip.analysis.evaluate import TEST_SEED, end_reason, load_actor, policy_file
@@ -36,6 +38,7 @@ def trace(run: Path, episode: int = 0) -> dict:
     try:
         actor = load_actor(path, env, config, state)
         u = env.unwrapped
+        data = u.model.createData()  # the trace's own kinematics, apart from the env's
         obs, _ = env.reset(seed=episode_seed(TEST_SEED, episode))
         rows, done = [], False
         while not done:
@@ -43,11 +46,13 @@ def trace(run: Path, episode: int = 0) -> dict:
             obs, _, terminated, truncated, info = env.step(torch.tanh(mean).numpy())
             done = terminated or truncated
             q, _ = u.sim.get_state()
+            pin.framesForwardKinematics(u.model, data, q)
+            feet_y = np.array([data.oMf[frame].translation[1] for frame in u._feet]) - info["com_state"][1]
             rows.append({"t": u._step * u.dt, "com": info["com_state"], "ref": info["reference_state"],
                          "rho": u.bound.rho(u._step), "stance": bool(info["reference_in_stance"]),
                          "carrying": info.get("carrying", np.zeros(len(u.robot.feet))), "contacts": info["contacts"],
                          "force": info["foot_force_z"], "ref_force": info["reference_grf"][1] / u.robot.n_stance_legs,
-                         "q": q[7:].copy()})
+                         "q": q[7:].copy(), "feet_y": feet_y})
         return {"rows": rows, "end": end_reason(terminated, info), "robot": u.robot, "run": str(run),
                 "episode": episode}
     finally:
@@ -65,7 +70,7 @@ def plot(tr: dict, out: Path) -> Path:
     com, ref, rho = (np.array([r[k] for r in rows]) for k in ("com", "ref", "rho"))
     stance = np.array([r["stance"] for r in rows])
     mg = robot.mass * 9.81
-    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    fig, axes = plt.subplots(5, 1, figsize=(10, 12), sharex=True)
     for ax, dim, name in ((axes[0], 2, "CoM z [m]"), (axes[1], 5, "CoM ż [m/s]")):
         ax.fill_between(t, ref[:, dim] - rho[:, dim], ref[:, dim] + rho[:, dim], color="grey", alpha=0.25,
                         label="bound")
@@ -86,7 +91,13 @@ def plot(tr: dict, out: Path) -> Path:
         axes[3].plot(t, q[:, j], lw=1, label=name)
     axes[3].set_ylabel("joint angle [rad]")
     axes[3].legend(fontsize=7, ncol=len(robot.feet), loc="upper right")
-    axes[3].set_xlabel("time [s]")
+    feet_y = np.array([r["feet_y"] for r in rows])
+    for f, foot in enumerate(robot.feet):
+        axes[4].plot(t, feet_y[:, f], lw=1.2, label=foot)
+    axes[4].axhline(0.0, color="k", lw=0.8)
+    axes[4].set_ylabel("foot y − CoM y [m]")
+    axes[4].legend(fontsize=8, loc="upper right")
+    axes[4].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
         for k in np.flatnonzero(np.diff(np.r_[0, stance.astype(int), 0]) == 1):  # shade the reference's stances
@@ -104,13 +115,15 @@ def write_csv(tr: dict, out: Path) -> Path:
     robot = tr["robot"]
     head = (["t", "stance"] + [f"com_{d}" for d in "xyz"] + [f"com_{d}dot" for d in "xyz"]
             + [f"ref_{d}" for d in "xyz"] + [f"ref_{d}dot" for d in "xyz"]
-            + [f"contact_{f}" for f in robot.feet] + [f"fz_{f}" for f in robot.feet] + list(robot.joint_names))
+            + [f"contact_{f}" for f in robot.feet] + [f"fz_{f}" for f in robot.feet] + list(robot.joint_names)
+            + [f"dy_{f}" for f in robot.feet])
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(head)
         for r in tr["rows"]:
             w.writerow([f"{r['t']:.3f}", int(r["stance"]), *np.round(r["com"], 5), *np.round(r["ref"], 5),
-                        *r["contacts"].astype(int), *np.round(r["force"], 3), *np.round(r["q"], 4)])
+                        *r["contacts"].astype(int), *np.round(r["force"], 3), *np.round(r["q"], 4),
+                        *np.round(r["feet_y"], 4)])
     return out
 
 

@@ -130,9 +130,10 @@ def cmd_report(args) -> int:
 
 
 RUNNING_POLICY = (Path(__file__).resolve().parents[1]
-                  / "experiments/results/gaits/bolt_1.05/gait_swing05_clearstart/seed0/policy.pt")
+                  / "experiments/results/gaits/bolt_1.05/default_lateral/seed2/policy.pt")
 """A committed policy that runs on alternating legs: Bolt at 1.05 m/s, the default preset (the feasible SLIP
-member, gait clock, stance bound, leg_reward, leg_clearance, swing_reward), 115k steps of training."""
+member, gait clock, stance bound, leg_reward with its lateral term, leg_clearance, swing_reward), 100k steps
+of training."""
 TROT_POLICY = (Path(__file__).resolve().parents[1]
                / "experiments/results/gaits/solo_0.96/gait_sbound/seed1/policy.pt")
 """A committed policy that trots: Solo at 0.96 m/s, default preset (gait clock, stance bound), 155k steps."""

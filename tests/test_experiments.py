@@ -408,3 +408,7 @@ def test_episode_trace_follows_an_episode_to_its_end(tmp_path):
     rows = list(_csv.DictReader(open(trace.write_csv(tr, tmp_path / "trace.csv"))))
     assert png.stat().st_size > 10_000 and len(rows) == len(tr["rows"])
     assert {int(r["contact_FR_FOOT"]) for r in rows} == {0}  # the other leg never lands (README, Gaits)
+    # foot y − CoM y: at the start (a flight posture near the nominal one, mirror-symmetric up to the
+    # reset noise) the left foot is on the +y side, the right one on −y, as far out
+    dy = float(rows[0]["dy_FL_FOOT"]), float(rows[0]["dy_FR_FOOT"])
+    assert dy[0] > 0.05 and dy[1] < -0.05 and abs(dy[0] + dy[1]) < 0.03

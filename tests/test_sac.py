@@ -662,13 +662,14 @@ def test_short_bolt_training_with_the_hop_preset_moves_episode_length_and_return
 
 @needs_bolt
 def test_short_bolt_training_with_the_default_preset_gets_past_the_first_flight(tmp_path):
-    """The default (Bolt runs: feasible SLIP member, clock, stance bound, leg rewards) learns slowly
-    at first: its evaluations sit at ~15 steps for the first ~10k env steps. 1 200 steps already
-    carry every fresh start through the first flight into the stance. Measured (seeds 0–5, 1 200 and
-    2 400 steps): 15.0 steps in all 10 episodes, every one ended by ż in the first stance, returns
-    5.5–8.3; untrained 3.7–6.4 steps and returns 1.7–3.5 (mostly ended by ẋ in the flight, the PD
-    posture's feet catching the ground), except seed 1's untrained policy (11.8 steps, return 7.1,
-    ended in stance), so the margins below are seed 0's, with room."""
+    """The default (Bolt runs: feasible SLIP member, clock, stance bound, leg rewards with the lateral
+    term) learns slowly at first: its evaluations sit at ~15 steps for the first ~10k env steps. 1 200
+    steps already carry every fresh start through the first flight into the stance. Measured with the
+    lateral term (session 12, seeds 0–5): 15.0 steps in all 10 episodes, every one ended by ż in the
+    first stance, returns 3.7–5.4; untrained 3.7–6.4 steps and returns 1.3–2.6 (mostly ended by ẋ in
+    the flight, the PD posture's feet catching the ground), except seed 1's untrained policy (11.8
+    steps, return 4.6, ended in stance), so the margins below are seed 0's (2.3x the length, 1.9x
+    the return), with room."""
     result, before = _short_bolt_training(tmp_path, "default")
     assert result["episode_length"] > 1.8 * before["episode_length"]
     assert result["return"] > 1.4 * before["return"]
