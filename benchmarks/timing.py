@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 
 def interleaved_times(fns: dict[str, Callable[[], object]], rounds: int, calls: int) -> dict[str, list[float]]:
     """Per function, ``rounds`` mean wall times [s] of ``calls`` calls; round r times every function once."""
@@ -16,3 +18,21 @@ def interleaved_times(fns: dict[str, Callable[[], object]], rounds: int, calls: 
                 fn()
             times[name].append((time.perf_counter() - t) / calls)
     return times
+
+
+def default_preset_setup(batch_size: int | None = None, seed: int = 0):
+    """(config, symmetry, replay) for timing one update of the ``default`` preset on its robot: the
+    real env's symmetry, and a replay of 5 000 random n-step transitions of its shapes."""
+    from symslip.sac import Replay, preset_config
+    from symslip.sac.trainer import make_config_env
+
+    cfg = preset_config("default")
+    env = make_config_env(cfg)
+    sym = env.unwrapped.symmetry
+    env.close()
+    n, m, k = sym.obs_layout.size, sym.action_layout.size, 5_000
+    rng = np.random.default_rng(seed)
+    replay = Replay(10_000, batch_size or cfg.batch_size, seed=seed)
+    replay.add_batch(rng.normal(size=(k, n)), rng.uniform(-1, 1, (k, m)), rng.uniform(size=k),
+                     rng.normal(size=(k, n)), rng.uniform(size=k) < 0.01, np.full(k, cfg.gamma ** cfg.n_step))
+    return cfg, sym, replay

@@ -35,7 +35,6 @@ import statistics
 import time
 from collections import defaultdict
 
-import numpy as np
 import torch
 from torch.profiler import profile, record_function
 from torch.utils._python_dispatch import TorchDispatchMode
@@ -43,10 +42,9 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from symslip.nets.ensemble import StackedEquivariantLinear
 from symslip.nets.equivariant import EquivariantLinear
-from symslip.sac import Replay, SACAgent, make_networks, preset_config, sac_update
+from symslip.sac import SACAgent, make_networks, sac_update
 from symslip.sac.reference import TwoCriticAgent, two_call_sac_update
-from symslip.sac.trainer import make_config_env
-from timing import interleaved_times
+from timing import default_preset_setup, interleaved_times
 
 GEMMS = {"mm", "bmm", "addmm", "baddbmm"}
 NORM_ACT = {"native_layer_norm", "native_layer_norm_backward", "clamp_min", "relu", "threshold_backward"}
@@ -190,10 +188,7 @@ def main() -> None:
     p.add_argument("--two-thread-update", action="store_true", help="also time today's update at 2 threads")
     args = p.parse_args()
     torch.set_num_threads(1)
-    cfg = preset_config("default")
-    env = make_config_env(cfg)
-    sym = env.unwrapped.symmetry
-    env.close()
+    cfg, sym, buffer = default_preset_setup()
     n, m = sym.obs_layout.size, sym.action_layout.size
     load = os.getloadavg()[0]
     print(f"SAC update, preset 'default': {cfg.robot}, obs {n}, action {m}, hidden {cfg.hidden}, batch "
@@ -202,11 +197,6 @@ def main() -> None:
           + (" -- BUSY: other processes share the cores, absolute times are disturbed; ratios are side by side"
              if load > 0.5 else ""))
 
-    buffer = Replay(10_000, cfg.batch_size, seed=0)
-    rng = np.random.default_rng(0)
-    k = 5_000
-    buffer.add_batch(rng.normal(size=(k, n)), rng.uniform(-1, 1, (k, m)), rng.uniform(size=k),
-                     rng.normal(size=(k, n)), rng.uniform(size=k) < 0.01, np.full(k, cfg.gamma ** cfg.n_step))
     hp = (cfg.gamma, cfg.tau, -float(m))
     agents, fns = {}, {}
     for equivariant in (True, False):
