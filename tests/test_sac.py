@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -424,7 +425,7 @@ def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch)
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     assert learner_threads(small_config(threads=0)) == 3 and learner_threads(small_config(threads=2)) == 2
     monkeypatch.delenv("OMP_NUM_THREADS")
-    cores = len(__import__("os").sched_getaffinity(0))
+    cores = len(os.sched_getaffinity(0))
     assert learner_threads(small_config(threads=0)) == cores
     assert learner_threads(small_config(threads=0, n_envs=4, env_workers=1)) == max(1, cores - 1)
     with pytest.raises(ValueError, match="SACConfig.threads"):
