@@ -2,7 +2,8 @@
 collector with N envs (one batched policy forward) at several replay ratios, and the default-style
 configuration (8 envs, 0.25 updates per step) with its envs in 1 or 2 worker processes that step
 while the learner updates (``env_workers``), and the ``default`` preset on 1 torch thread against 2
-(``threads``: one run on both cores), side by side in one run.
+(``threads``: one run on both cores), with either update (``update``: ``sequential`` against
+``simultaneous``, whose actor step runs on a second thread), side by side in one run.
 
     .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt] [--rounds 1]
 
@@ -32,8 +33,11 @@ CONFIGS = {
     "  same, 8 envs in 1 env worker": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 1},
     "  same, 8 envs in 2 env workers": {"n_envs": 8, "utd_ratio": 0.25, "env_workers": 2},
     "collector: 16 envs, 0.125 update/step": {"n_envs": 16, "utd_ratio": 0.125},
-    "default preset, 1 torch thread": {"preset": "default", "threads": 1},
-    "default preset, 2 torch threads": {"preset": "default", "threads": 2},
+    "default preset, 1 torch thread": {"preset": "default", "threads": 1, "update": "sequential"},
+    "default preset, 2 torch threads": {"preset": "default", "threads": 2, "update": "sequential"},
+    "default preset, simultaneous update, 1 thread": {"preset": "default", "threads": 1, "update": "simultaneous"},
+    "default preset, simultaneous update, 2 threads (actor step on the 2nd)":
+        {"preset": "default", "threads": 2, "update": "simultaneous"},
 }
 """Fields on top of the ``paper`` preset (or of the ``preset`` named)."""
 

@@ -18,7 +18,8 @@ from symslip.cli import main as cli
 from symslip.nets import EquivariantActor, MLPActor
 from symslip.sac import (EVAL_SEED, Augment, CheckpointError, SACAgent, SACConfig, SymmetryLoss, Trainer,
                          TrainingDiverged, episode_seed, latest_checkpoint, load_checkpoint, make_networks,
-                         parse_symmetry, sac_update, symmetry_error, train)
+                         parse_symmetry, sac_update, simultaneous_sac_update, symmetry_error, train)
+from symslip.sac.update import TwoThreads, tanh_normal_sample
 
 torch.set_num_threads(1)
 
@@ -227,6 +228,75 @@ def _n_step_batch(B, n, m, seed):
                       batch_size=[B])
 
 
+def test_tanh_normal_sample_is_torchrls_draw_and_density():
+    """Given the noise torchrl's TanhNormal draws, tanh_normal_sample gives its action and log-density
+    (saturated actions included: both score the pre-tanh sample)."""
+    from torchrl.modules import TanhNormal
+    g = torch.Generator().manual_seed(0)
+    mean, log_std = 4 * torch.randn(5000, 6, generator=g, dtype=torch.float64), torch.randn(5000, 6, generator=g,
+                                                                                            dtype=torch.float64)
+    torch.manual_seed(1)
+    a, logp = TanhNormal(mean, log_std.exp(), event_dims=1).rsample_and_log_prob()
+    torch.manual_seed(1)
+    b, logq = tanh_normal_sample(mean, log_std, torch.randn(5000, 6, dtype=torch.float64))
+    assert (a.abs() > 1 - 1e-6).any()
+    assert torch.allclose(a, b, atol=1e-12) and torch.allclose(logp, logq, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["equivariant", "loss+augment"])
+def test_simultaneous_update_on_two_threads_is_the_serial_one_bit_for_bit(mode):
+    """The actor step on a second thread (against snapshots) changes nothing: losses and every parameter
+    equal the one-thread simultaneous update's exactly, and they moved."""
+    sym, modes = robot_symmetry(load_robot("bolt")), parse_symmetry(mode)
+    torch.manual_seed(0)
+    nets = make_networks(sym, "equivariant" in modes, (32, 32), "layer")
+    agents = [SACAgent(*copy.deepcopy(nets)) for _ in range(2)]
+    start = copy.deepcopy(agents[0].state_dict())
+    extra = (Augment(sym) if "augment" in modes else None, SymmetryLoss(sym) if "loss" in modes else None)
+    threads = TwoThreads(agents[1])
+    try:
+        for step in range(4):
+            batch = _n_step_batch(64, 24, 6, seed=step)
+            stats = []
+            for agent, two in zip(agents, (None, threads)):
+                torch.manual_seed(step)
+                stats.append(simultaneous_sac_update(agent, batch, 0.995, 0.005, -6.0, *extra, threads=two))
+            assert all(torch.equal(stats[0][k], stats[1][k]) for k in stats[0])
+    finally:
+        threads.close()
+    a, b = agents[0].state_dict(), agents[1].state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert all(not torch.equal(a[k], start[k]) for k in a)
+
+
+@pytest.mark.parametrize("frozen", [("critic_opt",), ("actor_opt", "alpha_opt")])
+def test_simultaneous_update_halves_are_sac_updates(frozen):
+    """The simultaneous update differs from sac_update only in the critics its actor step sees. With the
+    critic step switched off (lr 0), its actor and α follow sac_update's; with the actor and α steps
+    switched off, its critics and targets do (same weights, batches and noise)."""
+    sym = robot_symmetry(load_robot("bolt"))
+    torch.manual_seed(0)
+    nets = make_networks(sym, True, (32, 32), "layer")
+    agents = [SACAgent(*copy.deepcopy(nets)) for _ in range(2)]
+    start = copy.deepcopy(agents[0].state_dict())
+    for agent in agents:
+        for name in frozen:
+            for group in getattr(agent, name).param_groups:
+                group["lr"] = 0.0
+    for step in range(3):
+        batch = _n_step_batch(64, 24, 6, seed=step)
+        for agent, update in zip(agents, (sac_update, simultaneous_sac_update)):
+            torch.manual_seed(step)
+            update(agent, batch, 0.995, 0.005, -6.0)
+    a, b = agents[0].state_dict(), agents[1].state_dict()
+    still = ("critics.", "targets.") if frozen == ("critic_opt",) else ("actor.", "log_alpha")
+    moving = [k for k in a if not k.startswith(still)]
+    assert moving and all(torch.equal(a[k], start[k]) and torch.equal(b[k], start[k]) for k in a if k.startswith(still))
+    for k in moving:
+        assert not torch.equal(a[k], start[k]), k
+        assert torch.allclose(a[k], b[k], atol=1e-5, rtol=1e-4), k
+
+
 @pytest.mark.parametrize("mode", ["none", "equivariant", "loss+augment+equivariant"])
 @pytest.mark.parametrize("critic_norm", ["layer", "none"])
 def test_ensemble_update_matches_the_two_call_update(mode, critic_norm):
@@ -400,27 +470,41 @@ def test_resume_after_kill_is_bit_identical(tmp_path):
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=470)
 
 
-def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path):
+@pytest.mark.parametrize("update", ["sequential", "simultaneous"])
+def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path, update):
     config = lambda: small_config(total_steps=600, symmetry="equivariant", n_envs=3, utd_ratio=0.5,  # noqa: E731
-                                  exploration="pink", eval_interval=150, n_step=3, critic_norm="layer")
+                                  exploration="pink", eval_interval=150, n_step=3, critic_norm="layer",
+                                  update=update, threads=2)
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
 
 
-def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch):
+@pytest.mark.parametrize("update", ["sequential", "simultaneous"])
+def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch, update):
     """A run on 2 torch threads ends with the 1-thread run's weights and metrics, bit for bit (GEMMs
-    split their output, not their sums, across threads); the run restores the caller's thread count.
+    split their output, not their sums, across threads; the simultaneous update's actor step runs on a
+    second thread); the run restores the caller's thread count.
     threads=0 takes OMP_NUM_THREADS where set, else the process's cores less its env workers."""
     from symslip.sac.trainer import learner_threads
 
+    import symslip.sac.trainer as trainer_module
+    snapshots = []
+
+    class CountingThreads(TwoThreads):
+        def snapshot(self) -> None:
+            snapshots.append(torch.get_num_threads())
+            super().snapshot()
+    monkeypatch.setattr(trainer_module, "TwoThreads", CountingThreads)
     runs = {}
     for threads in (1, 2):
         config = small_config(total_steps=500, warmup_steps=100, hidden=(256, 256), batch_size=256,
-                              symmetry="equivariant", critic_norm="layer", n_step=3, threads=threads)
+                              symmetry="equivariant", critic_norm="layer", n_step=3, threads=threads, update=update)
         before = torch.get_num_threads()
         runs[threads] = train(config, tmp_path / f"t{threads}", env_fn=toy_env(), progress=False)
         assert torch.get_num_threads() == before
     a, b = runs[1].agent.state_dict(), runs[2].agent.state_dict()
     assert runs[1].updates > 200 and all(torch.equal(a[k], b[k]) for k in a)
+    # the 2-thread simultaneous run stepped its actor on the second thread, kernels on one thread each
+    assert snapshots == ([1] * runs[2].updates if update == "simultaneous" else [])
     assert (tmp_path / "t1" / "metrics.csv").read_text() == (tmp_path / "t2" / "metrics.csv").read_text()
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     assert learner_threads(small_config(threads=0)) == 3 and learner_threads(small_config(threads=2)) == 2

@@ -75,6 +75,8 @@ class SACConfig:
     n_step: int = 1                       # n-step returns (1: SAC's one-step target)
     exploration: str = "white"            # "white" (SAC's Gaussian) | "pink": colored noise 1/f^noise_beta
     noise_beta: float = 1.0
+    update: str = "sequential"            # "sequential" (the actor step sees the critics after theirs) | "simultaneous": every
+                                          # loss at the update's starting parameters, the actor step on a 2nd thread where threads ≥ 2
     device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
     threads: int = 1                      # torch intra-op threads of the training process (0: one per core it may use,
                                           # less env_workers); results do not depend on it (tested), only speed
@@ -110,7 +112,10 @@ class SACConfig:
         # action / observation / start / reference / clock are the env's levers: the env checks them when it is built.
         from symslip.sac.symmetry import CRITIC_NORMS
 
-        choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto"), "critic_norm": CRITIC_NORMS}
+        from symslip.sac.update import UPDATES
+
+        choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto"), "critic_norm": CRITIC_NORMS,
+                   "update": tuple(UPDATES)}
         for name, valid in choices.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}; valid: "

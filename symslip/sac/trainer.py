@@ -50,7 +50,7 @@ from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
 from symslip.sac.nstep import NStepReturns
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
-from symslip.sac.update import SACAgent, sac_update
+from symslip.sac.update import UPDATES, SACAgent, TwoThreads, simultaneous_sac_update
 from symslip.sac.workers import EnvWorkers
 
 EnvFactory = Callable[..., gym.Env]
@@ -204,6 +204,7 @@ class Trainer:
         self.update_credit = self.elapsed = 0.0
         self.last_stats: dict[str, float] = {}
         self.stop_reason: str | None = None  # set by run()
+        self.two_threads: TwoThreads | None = None  # run()'s second learner thread (update="simultaneous")
         self.checkpoint_path: Path | None = None
         self.best_eval_length = -math.inf  # of the periodic evaluation; its policy is RUN/best_policy.pt
 
@@ -269,7 +270,9 @@ class Trainer:
     def _update(self) -> None:
         cfg = self.config
         batch = self.buffer.sample().to(self.device)
-        stats = sac_update(self.agent, batch, cfg.gamma, cfg.tau, cfg.target_entropy, self.augment, self.sym_loss)
+        extra = {"threads": self.two_threads} if UPDATES[cfg.update] is simultaneous_sac_update else {}
+        stats = UPDATES[cfg.update](self.agent, batch, cfg.gamma, cfg.tau, cfg.target_entropy, self.augment,
+                                    self.sym_loss, **extra)
         self.updates += 1
         self.last_stats = {k: v.item() for k, v in stats.items()}
         if not all(map(math.isfinite, self.last_stats.values())):
@@ -347,8 +350,11 @@ class Trainer:
         overlap = cfg.env_workers > 0
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
         n = len(collector)
-        threads = torch.get_num_threads()
-        torch.set_num_threads(learner_threads(cfg))  # the numbers do not depend on it, only the speed
+        threads, learner = torch.get_num_threads(), learner_threads(cfg)
+        if cfg.update == "simultaneous" and learner >= 2 and self.device.type == "cpu":
+            self.two_threads = TwoThreads(agent)  # the critic and actor steps on a thread each,
+            learner //= 2                         # each with half the cores for its kernels
+        torch.set_num_threads(learner)  # the numbers do not depend on either, only the speed
         t0 = time.perf_counter()
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
                    dynamic_ncols=True, desc=f"{self.meta['robot']} {cfg.symmetry}")
@@ -407,6 +413,9 @@ class Trainer:
         finally:
             bar.close()
             self.close()
+            if self.two_threads is not None:
+                self.two_threads.close()
+                self.two_threads = None
             torch.set_num_threads(threads)
         return agent
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict
 from torch import Tensor, nn
 from torchrl.modules import TanhNormal
@@ -188,3 +190,102 @@ def actor_alpha_step(agent: nn.Module, obs: Tensor, alpha: Tensor, target_entrop
     _step(agent.alpha_opt, alpha_loss)
     return {"actor_loss": actor_loss.detach(), "sym_loss": reg.detach(), "alpha_loss": alpha_loss.detach(),
             "alpha": alpha, "entropy": -logp.detach().mean()}
+
+
+class TwoThreads:
+    """A second thread for :func:`simultaneous_sac_update`, and the snapshots that let its two steps
+    run at once: the actor step reads ``critics`` (a copy of the agent's critics at the update's
+    start) while the critic step, on the calling thread, moves the agent's own; the critic step's
+    target reads ``actor`` (a copy of the agent's actor) while the actor step moves the agent's own.
+    torch's kernels release the GIL, so on two cores the two steps overlap."""
+
+    def __init__(self, agent: SACAgent) -> None:
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="symslip-actor-step")
+        self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
+        self.critics = copy.deepcopy(agent.critics).requires_grad_(False)
+        self._pairs = [(list(self.actor.parameters()), list(agent.actor.parameters())),
+                       (list(self.critics.parameters()), list(agent.critics.parameters()))]
+
+    @torch.no_grad()
+    def snapshot(self) -> None:
+        for copies, params in self._pairs:
+            torch._foreach_copy_(copies, params)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True)
+
+
+def tanh_normal_sample(mean: Tensor, log_std: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
+    """(a, log π(a|s)) for a = tanh(u), u = μ + σ·noise: the log-density of the Gaussian at u less
+    Σ log(1 − tanh²u) = Σ 2(log 2 − u − softplus(−2u)), the stable form of the tanh Jacobian."""
+    u = mean + log_std.exp() * noise
+    log_normal = (-0.5 * noise.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+    return torch.tanh(u), log_normal - (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
+
+
+def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,
+                            augment: Callable[[TensorDict], TensorDict] | None = None,
+                            actor_reg: ActorRegulariser | None = None,
+                            threads: TwoThreads | None = None) -> dict[str, Tensor]:
+    """:func:`sac_update` with every loss taken at the parameters the update starts from (the
+    simultaneous gradient steps of Haarnoja et al. 2018's Algorithm 1)::
+
+        y   = r + γ (1 − d) [ min_i Q̄_i(s', a') − α log π_θ(a'|s') ],   a' ~ π_θ(·|s')
+        L_Q = Σ_i E_{B_Q} (Q_φi(s, a) − y)²
+        L_π = E_B [ α log π_θ(ã|s) − min_i Q_φi(s, ã) ] + L_reg,        ã ~ π_θ(·|s)
+        L_α = −E_B [ log α · (log π_θ(ã|s) + H̄) ]
+
+    with θ, φ, α those before this update's steps (`sac_update`'s actor sees the critics after
+    theirs). The critic step (y, L_Q) and the actor and temperature steps (L_π, L_α) then share
+    nothing that either writes, so with ``threads`` the actor step runs on its thread while the
+    critic step runs on this one. Both noises are drawn first, here, so the numbers are the same
+    with and without ``threads`` (bit for bit) and on any number of cores. Targets last:
+    Q̄_i ← (1 − τ) Q̄_i + τ Q_i.
+    """
+    crit = augment(batch) if augment is not None else batch
+    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
+    discount = crit["discount"] if "discount" in crit.keys() else gamma
+    alpha = agent.log_alpha.detach().exp()
+    next_noise = torch.randn(next_obs.shape[0], action.shape[-1], device=action.device)
+    pi_noise = torch.randn(batch["obs"].shape[0], action.shape[-1], device=action.device)
+
+    def target(actor: nn.Module) -> Tensor:
+        with torch.no_grad():
+            next_action, next_logp = tanh_normal_sample(*actor(next_obs), next_noise)
+            return reward + discount * (1.0 - done) * (agent.targets(next_obs, next_action).amin(0) - alpha * next_logp)
+
+    def critic_step(y: Tensor) -> Tensor:
+        q_loss = (agent.critics(obs, action) - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
+        _step(agent.critic_opt, q_loss)
+        return q_loss.detach()
+
+    def actor_step(critics: nn.Module) -> dict[str, Tensor]:
+        s = batch["obs"]
+        mean, log_std = agent.actor(s)
+        pi_action, logp = tanh_normal_sample(mean, log_std, pi_noise)
+        actor_loss = (alpha * logp - critics(s, pi_action).amin(0)).mean()
+        reg = actor_reg(agent.actor, s, mean, log_std) if actor_reg is not None else torch.zeros(())
+        _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
+        alpha_loss = -(agent.log_alpha * (logp.detach() + target_entropy)).mean()
+        _step(agent.alpha_opt, alpha_loss)
+        return {"actor_loss": actor_loss.detach(), "sym_loss": reg.detach(), "alpha_loss": alpha_loss.detach(),
+                "alpha": alpha, "entropy": -logp.detach().mean()}
+
+    if threads is None:  # one after the other, in the order that keeps θ and φ unmoved until read
+        y = target(agent.actor)
+        losses = actor_step(agent.critics)
+        q_loss = critic_step(y)
+    else:
+        threads.snapshot()
+        future = threads.pool.submit(actor_step, threads.critics)
+        try:
+            q_loss = critic_step(target(threads.actor))
+        finally:
+            losses = future.result()
+    with torch.no_grad():
+        torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
+    return {"q_loss": q_loss, **losses}
+
+
+UPDATES = {"sequential": sac_update, "simultaneous": simultaneous_sac_update}
+"""SACConfig.update -> the update function."""

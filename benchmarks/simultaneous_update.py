@@ -1,0 +1,73 @@
+"""The default preset's update: ``sac_update`` (the actor after the critic step) against
+``simultaneous_sac_update`` (every loss at the update's starting parameters), the latter one step after
+the other and with its actor step on a second thread, at 1 and 2 torch intra-op threads, side by side
+in interleaved rounds. Prints ms per update and ratios to ``sac_update`` at one thread.
+
+    python benchmarks/simultaneous_update.py [--rounds 20] [--updates 20]
+
+Only the ratios measured in one run compare; the load average is printed (two cores: with anything
+else running, the two-thread forms cannot overlap).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import statistics
+
+import torch
+
+from symslip.sac import SACAgent, make_networks, sac_update
+from symslip.sac.update import TwoThreads, simultaneous_sac_update
+from timing import default_preset_setup, interleaved_times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=20)
+    parser.add_argument("--updates", type=int, default=20)
+    args = parser.parse_args()
+    cfg, sym, replay = default_preset_setup()
+    torch.manual_seed(0)
+    nets = make_networks(sym, True, cfg.hidden, cfg.critic_norm)
+    ent = -float(sym.action_layout.size)
+    batches = [replay.sample() for _ in range(8)]
+    agents = {}
+
+    def form(name: str, update, intra: int, with_thread: bool):
+        agent = SACAgent(*copy.deepcopy(nets), lr=cfg.lr, init_alpha=cfg.init_alpha)
+        threads = TwoThreads(agent) if with_thread else None
+        agents[name] = (agent, threads)
+        i = [0]
+
+        def run():
+            torch.set_num_threads(intra)
+            batch = batches[i[0] % len(batches)]
+            i[0] += 1
+            if update is sac_update:
+                sac_update(agent, batch, cfg.gamma, cfg.tau, ent)
+            else:
+                simultaneous_sac_update(agent, batch, cfg.gamma, cfg.tau, ent, threads=threads)
+        return run
+
+    fns = {"sac_update, 1 thread": form("a", sac_update, 1, False),
+           "sac_update, 2 threads": form("b", sac_update, 2, False),
+           "simultaneous, serial, 1 thread": form("c", simultaneous_sac_update, 1, False),
+           "simultaneous, actor step on a 2nd thread (1 intra-op each)": form("d", simultaneous_sac_update, 1, True),
+           "simultaneous, actor step on a 2nd thread (2 intra-op each)": form("e", simultaneous_sac_update, 2, True)}
+    for fn in fns.values():  # warm up
+        for _ in range(5):
+            fn()
+    times = interleaved_times(fns, args.rounds, args.updates)
+    print(f"load average {os.getloadavg()[0]:.2f} (1 min); cores {len(os.sched_getaffinity(0))}")
+    base = statistics.median(times["sac_update, 1 thread"])
+    for name, t in times.items():
+        med = statistics.median(t)
+        print(f"{name:62s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / base:5.2f}x")
+    for _, threads in agents.values():
+        if threads is not None:
+            threads.close()
+
+
+if __name__ == "__main__":
+    main()
