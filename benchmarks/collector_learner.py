@@ -38,6 +38,12 @@ CONFIGS = {
     "default preset, simultaneous update, 1 thread": {"preset": "default", "threads": 1, "update": "simultaneous"},
     "default preset, simultaneous update, 2 threads (actor step on the 2nd)":
         {"preset": "default", "threads": 2, "update": "simultaneous"},
+    "default preset, simultaneous update, 1 thread, envs in 1 env worker":
+        {"preset": "default", "threads": 1, "update": "simultaneous", "env_workers": 1},
+    "default preset, sequential update, 1 thread, envs in 1 env worker":
+        {"preset": "default", "threads": 1, "update": "sequential", "env_workers": 1},
+    "default preset, simultaneous update, 2 threads, envs in 1 env worker":
+        {"preset": "default", "threads": 2, "update": "simultaneous", "env_workers": 1},
 }
 """Fields on top of the ``paper`` preset (or of the ``preset`` named)."""
 

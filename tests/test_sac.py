@@ -656,17 +656,24 @@ def test_presets_and_bad_values_are_named():
     for robot in ("bolt", "solo"):  # no SLIP stance to keep
         const = preset_config("default", robot=robot, bound="const")
         assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
-    assert set(PRESETS) == {"paper", "default", "gait", "hop"}
+    assert (default.update, default.lr, solo.update, solo.lr) == ("simultaneous", 1e-3, "simultaneous", 1e-3)
+    assert set(PRESETS) == {"paper", "default", "session12", "gait", "hop"}
+    for robot in ("bolt", "solo"):  # session12: today's default with sac_update and the paper's step size
+        assert preset_config("session12", robot=robot) == dataclasses.replace(
+            preset_config("default", robot=robot), preset="session12", update="sequential", lr=3e-4)
+    s12 = preset_config("session12", robot="bolt")
     for robot in ("bolt", "solo"):  # gait: session 11's default (the name of sessions 9-10), no lateral term
-        assert preset_config("gait", robot=robot) == dataclasses.replace(preset_config("default", robot=robot),
+        assert preset_config("gait", robot=robot) == dataclasses.replace(preset_config("session12", robot=robot),
                                                                          preset="gait", leg_lateral=False)
     hop = preset_config("hop", robot="bolt")  # the default before Bolt's running levers
     assert (hop.reference, hop.clock, hop.stance_bound, hop.leg_reward) == ("paper", "none", False, 0.0)
-    assert dataclasses.replace(hop, preset="default") == dataclasses.replace(
-        default, seed=0, reference="paper", clock="none", stance_bound=False, leg_reward=0.0, leg_clearance=0.0,
+    assert dataclasses.replace(hop, preset="session12") == dataclasses.replace(
+        s12, reference="paper", clock="none", stance_bound=False, leg_reward=0.0, leg_clearance=0.0,
         swing_reward=0.0, leg_lateral=False)
-    assert preset_config("hop", robot="solo") == dataclasses.replace(solo, preset="hop")
-    with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'gait', 'hop'"):
+    assert preset_config("hop", robot="solo") == dataclasses.replace(preset_config("session12", robot="solo"),
+                                                                     preset="hop")
+    with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'session12', "
+                                         "'gait', 'hop'"):
         preset_config("fast")
     with pytest.raises(ValueError, match="exploration"):
         SACConfig(exploration="ou")
@@ -676,6 +683,8 @@ def test_presets_and_bad_values_are_named():
         SACConfig(n_step=0)
     with pytest.raises(ValueError, match="critic_norm = 'batch'; valid: 'none', 'layer'"):
         SACConfig(critic_norm="batch")
+    with pytest.raises(ValueError, match="update = 'async'; valid: 'sequential', 'simultaneous'"):
+        SACConfig(update="async")
 
 
 def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):

@@ -1,10 +1,12 @@
 """Presets: named whole configurations. ``paper`` is the paper's exact setup (SACConfig's defaults);
 ``default`` is the best combination measured with ``experiments/time_to_run.py`` and the gait
 instrument (README), with per-robot additions where the best measured differs between robots
-(``ROBOT_PRESETS``): with the SLIP bound Solo trots and Bolt runs on alternating legs. ``gait`` is
-``default`` as it was in session 11, before the leg reward's lateral term joined it (the name
-sessions 9–10 trained Bolt's running seeds with); ``hop`` is ``default`` as it was before Bolt's
-running levers joined it (Bolt hops; the time-to-run table's earlier Bolt rows)."""
+(``ROBOT_PRESETS``): with the SLIP bound Solo trots and Bolt runs on alternating legs.
+``session12`` is ``default`` as it was in session 12, with `sac_update` (the actor step after the
+critic step) and lr 3e-4; ``gait`` is session 11's, before the leg reward's lateral term joined it
+(the name sessions 9–10 trained Bolt's running seeds with); ``hop`` is ``default`` as it was before
+Bolt's running levers joined it (Bolt hops; the time-to-run table's earlier Bolt rows). These three
+keep session 12's update and step size."""
 from __future__ import annotations
 
 from symslip.sac.config import SACConfig
@@ -18,6 +20,9 @@ PRESETS: dict[str, dict] = {
         "epsilon_start": 1.5, "curriculum_steps": 100_000,
         "eval_interval": 5_000,
         "threads": 0,  # every core the process may use: 1.16x end to end on this 2-core machine, same numbers
+        # session 13: every loss at the update's starting parameters, the actor step on the second core;
+        # a 3x larger step size (Bolt seed 0: 1 000 at 170k env steps against 260k)
+        "update": "simultaneous", "lr": 1e-3,
     },
 }
 _TROT = {"clock": "legs", "stance_bound": True}
@@ -32,9 +37,11 @@ ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     "default": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN_LATERAL},
     "gait": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN},
     "hop": {("solo", "slip"): _TROT},
+    "session12": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN_LATERAL},
 }
 """Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
-PRESETS["gait"] = PRESETS["hop"] = PRESETS["default"]
+PRESETS["session12"] = {**PRESETS["default"], "update": "sequential", "lr": 3e-4}
+PRESETS["gait"] = PRESETS["hop"] = PRESETS["session12"]
 DEFAULT_PRESET = "default"
 
 

@@ -1,4 +1,6 @@
-"""The SAC agent (actor, twin critics and their targets, temperature) and its one update function."""
+"""The SAC agent (actor, twin critics and their targets, temperature) and its update, in two orders:
+`sac_update` (the actor step after the critic step, against the fresh critics) and
+`simultaneous_sac_update` (every loss at the starting parameters; its two steps can run at once)."""
 from __future__ import annotations
 
 import copy
