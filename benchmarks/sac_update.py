@@ -3,6 +3,7 @@ symmetry mode, Bolt's dims, 2×256 networks, batch 256, one torch thread; modes 
 in one run and reported as ratios to plain SAC. Then end-to-end training env steps per second.
 
     python benchmarks/sac_update.py [--rounds 30] [--updates 10] [--env-steps 2000]   (0: updates only)
+        [--update simultaneous]   (the default preset's update order, one thread; default: sac_update)
 """
 from __future__ import annotations
 
@@ -15,29 +16,31 @@ import numpy as np
 import torch
 
 from symslip import load_robot, robot_symmetry
-from symslip.sac import Augment, Replay, SACAgent, SACConfig, SymmetryLoss, make_networks, parse_symmetry, sac_update
+from symslip.sac import Augment, Replay, SACAgent, SACConfig, SymmetryLoss, make_networks, parse_symmetry
+from symslip.sac.update import UPDATES
 from timing import interleaved_times
 
 MODES = ("none", "loss", "augment", "equivariant", "loss+augment+equivariant")
 
 
-def update_fn(mode: str, sym, buffer: Replay):
+def update_fn(mode: str, sym, buffer: Replay, update: str = "sequential"):
     modes = parse_symmetry(mode)
     agent = SACAgent(*make_networks(sym, "equivariant" in modes, (256, 256)))
     augment = Augment(sym) if "augment" in modes else None
     sym_loss = SymmetryLoss(sym) if "loss" in modes else None
     target_entropy = -float(sym.action_layout.size)
-    return lambda: sac_update(agent, buffer.sample(), 0.995, 0.005, target_entropy, augment, sym_loss)
+    step = UPDATES[update]
+    return lambda: step(agent, buffer.sample(), 0.995, 0.005, target_entropy, augment, sym_loss)
 
 
-def time_updates(rounds: int, updates: int) -> dict[str, list[float]]:
+def time_updates(rounds: int, updates: int, update: str = "sequential") -> dict[str, list[float]]:
     sym = robot_symmetry(load_robot("bolt"))
     n, m = sym.obs_layout.size, sym.action_layout.size
     buffer = Replay(100_000, 256, seed=0)
     rng = np.random.default_rng(0)
     for _ in range(5_000):
         buffer.add(rng.normal(size=n), rng.uniform(-1, 1, m), rng.uniform(), rng.normal(size=n), rng.uniform() < 0.01)
-    fns = {mode: update_fn(mode, sym, buffer) for mode in MODES}
+    fns = {mode: update_fn(mode, sym, buffer, update) for mode in MODES}
     for fn in fns.values():  # warm up
         for _ in range(5):
             fn()
@@ -75,9 +78,11 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=30)
     p.add_argument("--updates", type=int, default=10)
     p.add_argument("--env-steps", type=int, default=2000)
+    p.add_argument("--update", default="sequential", choices=["sequential", "simultaneous"],
+                   help="update order: sac_update, or the default preset's simultaneous_sac_update (serial)")
     args = p.parse_args()
     torch.set_num_threads(1)
-    times = time_updates(args.rounds, args.updates)
+    times = time_updates(args.rounds, args.updates, args.update)
     med = {mode: statistics.median(ts) for mode, ts in times.items()}
     low = {mode: min(ts) for mode, ts in times.items()}  # the least disturbed round: robust to other load
     print(f"SAC update, Bolt dims, 2x256, batch 256, 1 thread; {args.rounds} rounds (median | fastest round)")

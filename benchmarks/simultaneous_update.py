@@ -1,7 +1,9 @@
 """The default preset's update: ``sac_update`` (the actor after the critic step) against
 ``simultaneous_sac_update`` (every loss at the update's starting parameters), the latter one step after
-the other and with its actor step on a second thread, at 1 and 2 torch intra-op threads, side by side
-in interleaved rounds. Prints ms per update and ratios to ``sac_update`` at one thread.
+the other and with its actor step on a second thread (each thread's kernels on one core, as the trainer
+runs it on two cores), against ``sac_update`` at 1 and 2 intra-op threads, side by side in interleaved
+rounds. Prints ms per update and ratios to ``sac_update`` at one thread. (Not measured: the second
+thread's kernels on 2 intra-op threads; OpenMP teams of two calling threads spin against each other.)
 
     python benchmarks/simultaneous_update.py [--rounds 20] [--updates 20]
 
@@ -53,8 +55,7 @@ def main() -> None:
     fns = {"sac_update, 1 thread": form("a", sac_update, 1, False),
            "sac_update, 2 threads": form("b", sac_update, 2, False),
            "simultaneous, serial, 1 thread": form("c", simultaneous_sac_update, 1, False),
-           "simultaneous, actor step on a 2nd thread (1 intra-op each)": form("d", simultaneous_sac_update, 1, True),
-           "simultaneous, actor step on a 2nd thread (2 intra-op each)": form("e", simultaneous_sac_update, 2, True)}
+           "simultaneous, actor step on a 2nd thread": form("d", simultaneous_sac_update, 1, True)}
     for fn in fns.values():  # warm up
         for _ in range(5):
             fn()

@@ -729,7 +729,8 @@ needs_bolt = pytest.mark.skipif(not _bolt_env_available(), reason="symslip.envs.
 
 def _short_bolt_training(tmp_path, preset: str):
     """Bolt trained 1 200 steps (300 of them random warm-up) with ``preset``, and the same seed's policy
-    before any update, each evaluated deterministically on 10 fresh starts."""
+    at the end of its warm-up (the 8-env collector's step that crosses 300 pays two updates), each
+    evaluated deterministically on 10 fresh starts."""
     from symslip.sac import preset_config
 
     config = preset_config(preset, robot="bolt", total_steps=1200, warmup_steps=300,
@@ -757,16 +758,17 @@ def test_short_bolt_training_with_the_hop_preset_moves_episode_length_and_return
 @needs_bolt
 def test_short_bolt_training_with_the_default_preset_gets_past_the_first_flight(tmp_path):
     """The default (Bolt runs: feasible SLIP member, clock, stance bound, leg rewards with the lateral
-    term) learns slowly at first: its evaluations sit at ~15 steps for the first ~10k env steps. 1 200
-    steps already carry every fresh start through the first flight into the stance. Measured with the
-    lateral term (session 12, seeds 0–5): 15.0 steps in all 10 episodes, every one ended by ż in the
-    first stance, returns 3.7–5.4; untrained 3.7–6.4 steps and returns 1.3–2.6 (mostly ended by ẋ in
-    the flight, the PD posture's feet catching the ground), except seed 1's untrained policy (11.8
-    steps, return 4.6, ended in stance), so the margins below are seed 0's (2.3x the length, 1.9x
-    the return), with room."""
+    term; the simultaneous update, lr 1e-3) learns slowly at first: its evaluations sit at ~15 steps for
+    the first ~10k env steps. 1 200 steps already carry every fresh start through the first flight into
+    the stance. Measured with session 13's default (seeds 0–5): 15.0 steps in all 10 episodes, every one
+    ended by ż in the first stance, returns 4.0–5.1; before learning (the warm-up's policy, after the
+    two updates of its last collector step) 3.0–8.0 steps and returns 0.9–3.5, mostly ended in the
+    flight (ẋ, the PD posture's feet catching the ground) or by the stance bound, except seed 1's
+    (15.0 steps, return 5.2, in stance). Seed 0's margins: 1.95x the length, 1.27x the return (seeds
+    2–5: 1.9–5x, 1.15–4.8x). Session 12's default (lr 3e-4) gave seed 0 2.3x and 1.9x."""
     result, before = _short_bolt_training(tmp_path, "default")
     assert result["episode_length"] > 1.8 * before["episode_length"]
-    assert result["return"] > 1.4 * before["return"]
+    assert result["return"] > 1.2 * before["return"]
     assert sum(result["end_reasons"].values()) == 10
     assert all(why.endswith(" in stance") for why in result["end_reasons"])  # none ends in the flight
     assert any(why.endswith(" in flight") for why in before["end_reasons"])
