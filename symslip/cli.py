@@ -130,13 +130,14 @@ def cmd_report(args) -> int:
 
 
 RUNNING_POLICY = (Path(__file__).resolve().parents[1]
-                  / "experiments/results/gaits/bolt_1.05/default_lateral/seed2/policy.pt")
-"""A committed policy that runs on alternating legs: Bolt at 1.05 m/s, the default preset (the feasible SLIP
-member, gait clock, stance bound, leg_reward with its lateral term, leg_clearance, swing_reward), 100k steps
-of training."""
+                  / "experiments/results/time_to_run_bolt_1.05/default_s13/seed2/policy.pt")
+"""A committed policy that runs on alternating legs: Bolt at 1.05 m/s, the default preset of session 13 (the
+feasible SLIP member, gait clock, stance bound, leg_reward with its lateral term, leg_clearance, swing_reward;
+the simultaneous update, lr 1e-3), 105k steps of training (5.9 min on the idle 2-core machine)."""
 TROT_POLICY = (Path(__file__).resolve().parents[1]
-               / "experiments/results/gaits/solo_0.96/gait_sbound/seed1/policy.pt")
-"""A committed policy that trots: Solo at 0.96 m/s, default preset (gait clock, stance bound), 155k steps."""
+               / "experiments/results/time_to_run_solo_0.96/default_s13/seed1/policy.pt")
+"""A committed policy that trots: Solo at 0.96 m/s, the default preset of session 13 (gait clock, stance
+bound; the simultaneous update, lr 1e-3), 80k steps (4.6 min on the idle 2-core machine)."""
 
 
 def cmd_demo(args) -> int:
