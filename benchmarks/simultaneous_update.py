@@ -2,8 +2,8 @@
 ``simultaneous_sac_update`` (every loss at the update's starting parameters), the latter one step after
 the other and with its actor step on a second thread (each thread's kernels on one core, as the trainer
 runs it on two cores), against ``sac_update`` at 1 and 2 intra-op threads, side by side in interleaved
-rounds. Prints ms per update and ratios to ``sac_update`` at one thread. (Not measured: the second
-thread's kernels on 2 intra-op threads; OpenMP teams of two calling threads spin against each other.)
+rounds. Prints ms per update and ratios to ``sac_update`` at one thread, timed in two phases (the
+2-thread ``sac_update`` before any second thread has run, which slows OpenMP's two-thread regions).
 
     python benchmarks/simultaneous_update.py [--rounds 20] [--updates 20]
 
@@ -52,19 +52,23 @@ def main() -> None:
                 simultaneous_sac_update(agent, batch, cfg.gamma, cfg.tau, ent, threads=threads)
         return run
 
-    fns = {"sac_update, 1 thread": form("a", sac_update, 1, False),
-           "sac_update, 2 threads": form("b", sac_update, 2, False),
-           "simultaneous, serial, 1 thread": form("c", simultaneous_sac_update, 1, False),
-           "simultaneous, actor step on a 2nd thread": form("d", simultaneous_sac_update, 1, True)}
-    for fn in fns.values():  # warm up
-        for _ in range(5):
-            fn()
-    times = interleaved_times(fns, args.rounds, args.updates)
+    one = form("a", sac_update, 1, False)
+    # two phases: once a second thread has run kernels, OpenMP's two-thread regions on this one slow
+    # down (measured: 2-thread sac_update 1.9x the 1-thread one beside it, 0.82x without it)
+    phases = [{"sac_update, 1 thread": one, "sac_update, 2 threads": form("b", sac_update, 2, False)},
+              {"sac_update, 1 thread": one,
+               "simultaneous, serial, 1 thread": form("c", simultaneous_sac_update, 1, False),
+               "simultaneous, actor step on a 2nd thread": form("d", simultaneous_sac_update, 1, True)}]
     print(f"load average {os.getloadavg()[0]:.2f} (1 min); cores {len(os.sched_getaffinity(0))}")
-    base = statistics.median(times["sac_update, 1 thread"])
-    for name, t in times.items():
-        med = statistics.median(t)
-        print(f"{name:62s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / base:5.2f}x")
+    for fns in phases:
+        for fn in fns.values():  # warm up
+            for _ in range(5):
+                fn()
+        times = interleaved_times(fns, args.rounds, args.updates)
+        base = statistics.median(times["sac_update, 1 thread"])
+        for name, t in times.items():
+            med = statistics.median(t)
+            print(f"{name:46s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / base:5.2f}x")
     for _, threads in agents.values():
         if threads is not None:
             threads.close()
