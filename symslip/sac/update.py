@@ -179,11 +179,17 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
 
 
 def actor_alpha_step(agent: nn.Module, obs: Tensor, alpha: Tensor, target_entropy: float,
-                     actor_reg: ActorRegulariser | None, q_min: Callable[[Tensor, Tensor], Tensor]) -> dict[str, Tensor]:
+                     actor_reg: ActorRegulariser | None, q_min: Callable[[Tensor, Tensor], Tensor],
+                     noise: Tensor | None = None) -> dict[str, Tensor]:
     """The actor and temperature steps of :func:`sac_update` (L_π + L_reg, then L_α), with
-    ``q_min(s, a)`` = min_i Q_i(s, a) of the freshly updated critics; returns their detached losses."""
-    mean, log_std, pi = agent.policy(obs)
-    pi_action, logp = pi.rsample_and_log_prob()
+    ``q_min(s, a)`` = min_i Q_i(s, a) of the critics the actor is to follow, ã drawn by torchrl's
+    TanhNormal or, given ``noise``, by :func:`tanh_normal_sample`; returns their detached losses."""
+    if noise is None:
+        mean, log_std, pi = agent.policy(obs)
+        pi_action, logp = pi.rsample_and_log_prob()
+    else:
+        mean, log_std = agent.actor(obs)
+        pi_action, logp = tanh_normal_sample(mean, log_std, noise)
     actor_loss = (alpha * logp - q_min(obs, pi_action)).mean()
     reg = actor_reg(agent.actor, obs, mean, log_std) if actor_reg is not None else torch.zeros(())
     _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
@@ -262,16 +268,8 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
         return q_loss.detach()
 
     def actor_step(critics: nn.Module) -> dict[str, Tensor]:
-        s = batch["obs"]
-        mean, log_std = agent.actor(s)
-        pi_action, logp = tanh_normal_sample(mean, log_std, pi_noise)
-        actor_loss = (alpha * logp - critics(s, pi_action).amin(0)).mean()
-        reg = actor_reg(agent.actor, s, mean, log_std) if actor_reg is not None else torch.zeros(())
-        _step(agent.actor_opt, actor_loss + reg, list(agent.actor.parameters()))
-        alpha_loss = -(agent.log_alpha * (logp.detach() + target_entropy)).mean()
-        _step(agent.alpha_opt, alpha_loss)
-        return {"actor_loss": actor_loss.detach(), "sym_loss": reg.detach(), "alpha_loss": alpha_loss.detach(),
-                "alpha": alpha, "entropy": -logp.detach().mean()}
+        return actor_alpha_step(agent, batch["obs"], alpha, target_entropy, actor_reg,
+                                lambda o, a: critics(o, a).amin(0), pi_noise)
 
     if threads is None:  # one after the other, in the order that keeps θ and φ unmoved until read
         y = target(agent.actor)
