@@ -37,10 +37,10 @@ ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     "default": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN_LATERAL},
     "gait": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN},
     "hop": {("solo", "slip"): _TROT},
-    "session12": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN_LATERAL},
 }
 """Fields a preset adds for one (robot card name, bound) on top of ``PRESETS``; deviations from the paper."""
 PRESETS["session12"] = {**PRESETS["default"], "update": "sequential", "lr": 3e-4}
+ROBOT_PRESETS["session12"] = ROBOT_PRESETS["default"]
 PRESETS["gait"] = PRESETS["hop"] = PRESETS["session12"]
 DEFAULT_PRESET = "default"
 

@@ -50,7 +50,7 @@ from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
 from symslip.sac.nstep import NStepReturns
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
-from symslip.sac.update import UPDATES, SACAgent, TwoThreads, simultaneous_sac_update
+from symslip.sac.update import UPDATES, SACAgent, TwoThreads
 from symslip.sac.workers import EnvWorkers
 
 EnvFactory = Callable[..., gym.Env]
@@ -270,7 +270,7 @@ class Trainer:
     def _update(self) -> None:
         cfg = self.config
         batch = self.buffer.sample().to(self.device)
-        extra = {"threads": self.two_threads} if UPDATES[cfg.update] is simultaneous_sac_update else {}
+        extra = {"threads": self.two_threads} if self.two_threads is not None else {}  # run() made it
         stats = UPDATES[cfg.update](self.agent, batch, cfg.gamma, cfg.tau, cfg.target_entropy, self.augment,
                                     self.sym_loss, **extra)
         self.updates += 1
