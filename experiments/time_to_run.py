@@ -20,6 +20,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -32,13 +33,14 @@ SYMSLIP = str(Path(sys.executable).with_name("symslip"))
 
 
 def parse_variant(text: str) -> tuple[str, str, dict]:
-    """"label=preset,field=value,..." -> (label, preset, fields); values parsed as JSON when they are."""
+    """"label=preset,field=value,..." -> (label, preset, fields); values parsed as JSON when they are
+    (a comma splits fields only where a ``field=`` follows it, so ``hidden=[128,128]`` is one value)."""
     label, sep, rest = text.partition("=")
     if not sep or not rest:
         raise ValueError(f"--variant expects LABEL=PRESET[,field=value...], got {text!r}")
     from symslip.cli import parse_set
 
-    preset, *items = rest.split(",")
+    preset, *items = re.split(r",(?=\s*\w+=)", rest)
     return label, preset, parse_set(items, f"--variant {label}")
 
 

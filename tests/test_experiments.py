@@ -308,6 +308,8 @@ def test_time_to_run_reads_first_crossings_and_variants(tmp_path):
     ttr = load_time_to_run()
     assert ttr.parse_variant("eq=default,symmetry=equivariant,n_envs=4") == \
         ("eq", "default", {"symmetry": "equivariant", "n_envs": 4})
+    assert ttr.parse_variant("w128=default,hidden=[128,128],lr=0.001") == \
+        ("w128", "default", {"hidden": [128, 128], "lr": 0.001})
     run = tmp_path / "run"
     run.mkdir()
     (run / "eval.csv").write_text("step,wall_s,length,min_length,max_length,return\n"
