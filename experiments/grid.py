@@ -236,6 +236,8 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
     ap.add_argument("--symmetries", nargs="+", default=list(SYMMETRIES))
     ap.add_argument("--warmup-steps", type=_number(int, 0, False), default=None)
     ap.add_argument("--preset", default="default", help="configuration every trial starts from: default or paper")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a config field every trial changes on top of --preset (repeatable; JSON values)")
     ap.add_argument("--eval-episodes", type=_number(int, 0, True), default=3,
                     help="episodes of each trial's final evaluation (eval.json)")
     ap.add_argument("--address", default=None,
@@ -251,6 +253,12 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
                  "stop_eval_length": args.stop_eval_length, "eval_interval": args.eval_interval}
     if args.warmup_steps is not None:
         overrides["warmup_steps"] = args.warmup_steps
+    from symslip.cli import parse_set
+
+    try:
+        overrides.update(parse_set(args.set))
+    except ValueError as exc:
+        ap.error(str(exc))
     trials = grid(robot, args.speeds, args.bounds, args.symmetries, range(args.seeds))
     budget = f", at most {args.budget_s:g} s of training" if args.budget_s else ""
     stop = f", stop at evaluation length {args.stop_eval_length}" if args.stop_eval_length else ""

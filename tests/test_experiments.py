@@ -170,7 +170,9 @@ def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
            ("--budget-s", "nan"): "argument --budget-s: must be > 0, got nan",
            ("--steps", "1e6"): "argument --steps: expected an integer, got '1e6'",
            ("--eval-interval", "0"): "--stop-eval-length 1000 needs evaluations",
-           ("--symmetries", "mirror"): "unknown symmetry mode 'mirror'"}
+           ("--symmetries", "mirror"): "unknown symmetry mode 'mirror'",
+           ("--set", "lr=fast"): "--set lr=fast: could not parse it: field lr expects float",
+           ("--set", "learning_rate=0.001"): "unknown SACConfig fields ['learning_rate']"}
     for args, message in bad.items():
         with pytest.raises(SystemExit) as exit_:
             grid.main("bolt", (1.05,), [*args, "--out", str(tmp_path / "grid")])
@@ -295,6 +297,65 @@ def test_grid_runs_on_a_two_node_ray_cluster(tmp_path, two_node_cluster):
     assert len({r["node_id"] for r in records}) == 2  # one trial on each 1-CPU node
     command = json.loads((tmp_path / "grid.json").read_text())["commands"][0]["command"]
     assert f"--address {address}" in command and command.endswith("--eval-episodes 1")
+
+
+def _running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _checkpointed_step(run: Path) -> int:
+    """The step of the run's latest checkpoint, from its file name (-1: none yet)."""
+    from symslip.sac.checkpoint import latest_checkpoint
+
+    path = latest_checkpoint(run) if run.is_dir() else None
+    return int(re.fullmatch(r"step_(\d+)\.pt", path.name).group(1)) if path else -1
+
+
+def test_a_grid_whose_driver_is_killed_resumes_with_the_same_command(tmp_path):
+    """Kill the driver (its process group: the driver and the local Ray instance it started, as a
+    closed terminal would) once both trials have a checkpoint; the same command line then finishes
+    the grid, each trial resuming from the last checkpoint it had written, not from the start."""
+    grid = load_grid()
+    from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
+
+    steps = 3000
+    command = [sys.executable, str(ROOT / "experiments" / "bolt.py"), "--out", str(tmp_path), "--cpus", "2",
+               "--speeds", "1.05", "--bounds", "slip", "--symmetries", "none", "--seeds", "2", "--steps", str(steps),
+               "--eval-interval", "0", "--stop-eval-length", "0", "--eval-episodes", "1",
+               *[a for k, v in {**TINY, "checkpoint_interval": 200, "buffer_size": 10_000}.items() if k != "total_steps"
+                 for a in ("--set", f"{k}={v}")]]
+    runs = [tmp_path / "trials" / grid.trial_name("bolt", 1.05, "slip", "none", seed) for seed in (0, 1)]
+    driver = subprocess.Popen(command, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 120
+        while not all(_checkpointed_step(r) > 0 for r in runs):  # past the step-0 checkpoint
+            assert driver.poll() is None and time.monotonic() < deadline, "no checkpoints before the driver ended"
+            time.sleep(0.2)
+        ours = _descendants(driver.pid)  # Ray's servers, and its trial workers in process groups of their own
+        at_kill = {r: _checkpointed_step(r) for r in runs}
+    finally:
+        left = _stop_groups([driver.pid])
+    assert not left, f"processes of the killed grid survived: {left}"
+    deadline = time.monotonic() + 15  # a trial worker exits once it finds its raylet gone
+    while (orphans := [p for p in ours if _running(p)]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not orphans, f"trial workers of the killed grid still run: {orphans}"
+    assert not any((r / "trial.json").exists() for r in runs)  # killed mid-training
+    saved = {r: load_checkpoint(latest_checkpoint(r))["step"] for r in runs}
+    assert saved == {r: _checkpointed_step(r) for r in runs}
+    assert all(at_kill[r] <= saved[r] < steps for r in runs), (at_kill, saved)  # the workers' last steps count
+    again = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0 and "completed 2/2 trials" in again.stdout, again.stdout[-3000:] + again.stderr[-3000:]
+    for run in runs:
+        record = json.loads((run / "trial.json").read_text())
+        assert record["resumed_from_step"] == saved[run] and record["ended"] == "steps" and record["step"] >= steps
+        assert (run / "eval.json").is_file()
+    commands = json.loads((tmp_path / "grid.json").read_text())["commands"]
+    assert len(commands) == 2 and commands[0]["command"] == commands[1]["command"]
 
 
 def load_time_to_run():
