@@ -194,8 +194,20 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
             ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]
     summary = {"completed": sorted(completed), "failed": failed, "ended": dict(sorted(ended.items())),
                "wall_time_s": time.time() - started}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    _write_json(out / "summary.json", _merged(out / "summary.json", summary))
     return summary
+
+
+def _merged(path: Path, summary: dict) -> dict:
+    """OUT/summary.json with this command's trials added: the grid's other parts (run by other
+    commands into the same OUT, such as other seeds) stay listed; a trial's latest outcome wins."""
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    mine = set(summary["completed"]) | set(summary["failed"])
+    completed = sorted(set(summary["completed"]) | (set(old.get("completed", [])) - mine))
+    failed = {**{k: v for k, v in old.get("failed", {}).items() if k not in mine}, **summary["failed"]}
+    ended = {**{k: v for k, v in old.get("ended", {}).items() if k not in mine}, **summary["ended"]}
+    return {"completed": completed, "failed": dict(sorted(failed.items())), "ended": dict(sorted(ended.items())),
+            "wall_time_s": summary["wall_time_s"]}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -230,7 +242,9 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
                          "(default 1000; 0: never)")
     ap.add_argument("--eval-interval", type=_number(int, 0, False), default=5000,
                     help="env steps between those evaluations (default 5000; 0: none)")
-    ap.add_argument("--seeds", type=_number(int, 0, True), default=5)
+    ap.add_argument("--seeds", type=_number(int, 0, True), default=5, help="how many seeds (default 5)")
+    ap.add_argument("--first-seed", type=_number(int, 0, False), default=0,
+                    help="seeds --first-seed … --first-seed + --seeds − 1 (default 0)")
     ap.add_argument("--speeds", type=float, nargs="+", default=list(speeds))
     ap.add_argument("--bounds", nargs="+", default=list(BOUNDS), choices=BOUNDS)
     ap.add_argument("--symmetries", nargs="+", default=list(SYMMETRIES))
@@ -259,7 +273,7 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
         overrides.update(parse_set(args.set))
     except ValueError as exc:
         ap.error(str(exc))
-    trials = grid(robot, args.speeds, args.bounds, args.symmetries, range(args.seeds))
+    trials = grid(robot, args.speeds, args.bounds, args.symmetries, range(args.first_seed, args.first_seed + args.seeds))
     budget = f", at most {args.budget_s:g} s of training" if args.budget_s else ""
     stop = f", stop at evaluation length {args.stop_eval_length}" if args.stop_eval_length else ""
     print(f"{len(trials)} trials of at most {args.steps} steps{budget}{stop} -> {args.out}")

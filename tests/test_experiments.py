@@ -171,6 +171,7 @@ def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
            ("--steps", "1e6"): "argument --steps: expected an integer, got '1e6'",
            ("--eval-interval", "0"): "--stop-eval-length 1000 needs evaluations",
            ("--symmetries", "mirror"): "unknown symmetry mode 'mirror'",
+           ("--first-seed", "-1"): "argument --first-seed: must be >= 0, got -1",
            ("--set", "lr=fast"): "--set lr=fast: could not parse it: field lr expects float",
            ("--set", "learning_rate=0.001"): "unknown SACConfig fields ['learning_rate']"}
     for args, message in bad.items():
@@ -179,6 +180,19 @@ def test_grid_cli_rejects_bad_values_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err
         assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
     assert not (tmp_path / "grid").exists()  # nothing was started
+
+
+def test_grid_summary_keeps_the_parts_other_commands_ran(tmp_path):
+    """Parts of one grid (other seeds, say) run by several commands into one OUT: summary.json lists
+    them all, each trial with its latest outcome."""
+    grid = load_grid()
+    path = tmp_path / "summary.json"
+    first = {"completed": ["a", "b"], "failed": {"c": "boom"}, "ended": {"a": "steps", "b": "budget"}, "wall_time_s": 5.0}
+    path.write_text(json.dumps(grid._merged(path, first)))
+    assert json.loads(path.read_text()) == first
+    second = {"completed": ["c"], "failed": {"b": "killed"}, "ended": {"c": "reached"}, "wall_time_s": 3.0}
+    assert grid._merged(path, second) == {"completed": ["a", "c"], "failed": {"b": "killed"},
+                                           "ended": {"a": "steps", "c": "reached"}, "wall_time_s": 3.0}
 
 
 def _descendants(pid: int) -> set[int]:
