@@ -195,12 +195,18 @@ def test_grid_summary_keeps_the_parts_other_commands_ran(tmp_path):
                                            "ended": {"a": "steps", "c": "reached"}, "wall_time_s": 3.0}
 
 
+def _stat(stat: Path) -> list[str] | None:
+    """The fields of a /proc/PID/stat after the command name (state, ppid, pgrp, ...); None once gone."""
+    try:
+        return stat.read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
 def _descendants(pid: int) -> set[int]:
     children: dict[int, list[int]] = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
+        if (fields := _stat(stat)) is None:
             continue
         children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
     found, todo = set(), [pid]
@@ -240,9 +246,7 @@ def _alive(groups: list[int]) -> list[int]:
     """Pids of the processes (zombies aside) in these process groups."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
+        if (fields := _stat(stat)) is None:
             continue
         if int(fields[2]) in groups and fields[0] != "Z":
             pids.append(int(stat.parent.name))
@@ -314,10 +318,7 @@ def test_grid_runs_on_a_two_node_ray_cluster(tmp_path, two_node_cluster):
 
 
 def _running(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+    return (fields := _stat(Path(f"/proc/{pid}/stat"))) is not None and fields[0] != "Z"
 
 
 def _checkpointed_step(run: Path) -> int:
