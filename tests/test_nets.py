@@ -183,15 +183,92 @@ def test_layer_norm_critic_stays_invariant_and_exports(reps):
     """LayerNorm (no affine) on the regular-representation hidden features keeps the critic invariant."""
     torch.manual_seed(0)
     obs, act = data(reps)
-    critic = InvariantCritic(reps["obs_rep"], reps["act_rep"], layer_norm=True)
+    critic = InvariantCritic(reps["obs_rep"], reps["act_rep"], norm="layer")
     assert sum(isinstance(m, nn.LayerNorm) for m in critic.modules()) == 2
     train_steps(EquivariantActor(reps["obs_rep"], reps["act_rep"], reps["std_rep"]), critic, obs, act, steps=3)
     assert critic_error(critic, reps, obs, act) < TOL
-    plain = MLPCritic(reps["S"].shape[1], reps["A"].shape[1], layer_norm=True)
+    plain = MLPCritic(reps["S"].shape[1], reps["A"].shape[1], norm="layer")
     assert critic_error(plain, reps, obs, act) > 1e-2
     for net in (critic, plain):
         with torch.no_grad():
             assert (export(net)(obs, act) - net(obs, act)).abs().max() < 1e-5
+
+def test_batch_renorm_follows_its_formula():
+    """BatchRenorm: batch normalisation during warm-up; then (x − μ_B)/σ_B · r + d with r, d clipped
+    and without gradient; running statistics by momentum; evaluation from them; statistics pooled
+    over the blocks; a stacked layer is its members side by side."""
+    from symslip.nets import BatchRenorm
+
+    torch.manual_seed(0)
+    x = 8.0 + 2.0 * torch.randn(50, 6)
+    brn = BatchRenorm(6, warmup=1, eps=1e-3)
+    with torch.no_grad():
+        brn.weight.uniform_(0.5, 1.5), brn.bias.uniform_(-1, 1)
+    mean, var = x.mean(0), x.var(0, unbiased=False)
+    affine = lambda z: z * brn.weight + brn.bias  # noqa: E731
+    assert (brn(x) - affine((x - mean) / (var + 1e-3).sqrt())).abs().max() < 1e-5  # warm-up: BatchNorm
+    assert torch.allclose(brn.running_mean, 0.01 * mean) and torch.allclose(brn.running_var, 0.99 + 0.01 * var)
+    # after warm-up: running mean 0.01·μ, so d = (μ_B − μ)/σ is far beyond d_max = 5 and r = σ_B/σ > 1
+    rm, rstd = brn.running_mean.clone(), (brn.running_var + 1e-3).sqrt()
+    x.requires_grad_(True)
+    y = brn(x)
+    r = ((var + 1e-3).sqrt() / rstd).clamp(1 / 3, 3)
+    d = ((mean - rm) / rstd).clamp(-5, 5)
+    assert (d == 5).all() and (r > 1).all()
+    assert (y - affine((x - mean) / (var + 1e-3).sqrt() * r + d)).abs().max() < 1e-4
+    y.sum().backward()  # r and d carry no gradient: Σ_b ∂y/∂x_b = 0 as for batch normalisation
+    assert x.grad.sum(0).abs().max() < 1e-4
+    brn.eval()
+    with torch.no_grad():
+        z = torch.randn(4, 6)
+        assert (brn(z) - affine((z - brn.running_mean) / (brn.running_var + 1e-3).sqrt())).abs().max() < 1e-6
+    # blocks: channel c's statistics over the batch and every block
+    blocked = BatchRenorm(3, blocks=2)
+    xb = torch.randn(40, 6)
+    pooled = xb.view(40, 2, 3)
+    want = (pooled - pooled.mean((0, 1))) / (pooled.var((0, 1), unbiased=False) + 1e-3).sqrt()
+    assert (blocked(xb) - want.reshape(40, 6)).abs().max() < 1e-5
+    members = [BatchRenorm(3, blocks=2, warmup=0) for _ in range(2)]  # renormalised from the first batch
+    stacked = BatchRenorm.stack(members)
+    xs = torch.randn(2, 40, 6)
+    assert (stacked(xs) - torch.stack([m(xi) for m, xi in zip(members, xs)])).abs().max() < 1e-5
+    assert torch.allclose(stacked.running_mean, torch.stack([m.running_mean for m in members]))
+    with pytest.raises(ValueError, match="BatchRenorm of 6 features x 2 members got input of shape"):
+        stacked(torch.randn(40, 6))
+
+
+def test_batch_renorm_critic_stays_invariant_in_training_and_evaluation(reps):
+    """CrossQ's batch-renormalised critic: statistics per regular-representation channel pooled over
+    the group's copies keep it exactly invariant, both on batch statistics (training, where a mirrored
+    sample leaves the batch's statistics unchanged) and on running ones (evaluation, past warm-up);
+    a per-feature BatchRenorm of a plain MLP is not invariant."""
+    from symslip.nets import BatchRenorm
+
+    torch.manual_seed(0)
+    obs, act = data(reps)
+    critic = InvariantCritic(reps["obs_rep"], reps["act_rep"], norm="batch_renorm")
+    layers = [m for m in critic.modules() if isinstance(m, BatchRenorm)]
+    assert len(layers) == 2 and all(m.blocks == reps["obs_rep"].group.order() for m in layers)
+    for m in layers:
+        m.warmup = 2
+    train_steps(EquivariantActor(reps["obs_rep"], reps["act_rep"], reps["std_rep"]), critic, obs, act, steps=5)
+    assert all(m.batches > m.warmup and m.running_mean.abs().max() > 1e-3 for m in layers)
+    n = len(obs)  # one training call (each moves the running statistics): the batch beside its images
+    for S, A in zip(reps["S"][1:], reps["A"][1:]):
+        q = critic(torch.cat([obs, _act(S, obs)]), torch.cat([act, _act(A, act)]))
+        assert (q[:n] - q[n:]).abs().max() < TOL
+        half = critic(torch.cat([obs[:n // 2], _act(S, obs[n // 2:])]), torch.cat([act[:n // 2], _act(A, act[n // 2:])]))
+        assert (half - critic(obs, act)).abs().max() > 0  # the statistics moved between the calls ...
+        mixed = critic(torch.cat([obs, obs[:n // 2], _act(S, obs[n // 2:])]),
+                       torch.cat([act, act[:n // 2], _act(A, act[n // 2:])]))
+        assert (mixed[:n] - mixed[n:]).abs().max() < TOL  # ... but not with a mirrored sample in one batch
+    critic.eval()
+    assert critic_error(critic, reps, obs, act) < TOL
+    with torch.no_grad():
+        assert (export(critic)(obs, act) - critic(obs, act)).abs().max() < 1e-5
+    plain = MLPCritic(reps["S"].shape[1], reps["A"].shape[1], norm="batch_renorm")
+    assert critic_error(plain, reps, obs, act) > 1e-2
+
 
 def test_plain_mlp_violates_symmetry(reps):
     torch.manual_seed(0)
@@ -364,7 +441,7 @@ def test_regular_linear_fourier_path(reps):
         assert (net(_act(g, x)) - _act(g, net(x))).abs().max() < TOL
 
 
-@pytest.mark.parametrize("kind", ["invariant", "invariant+ln", "mlp+ln", "fallback"])
+@pytest.mark.parametrize("kind", ["invariant", "invariant+ln", "invariant+brn", "mlp+ln", "mlp+brn", "fallback"])
 def test_critic_ensemble_equals_its_members(reps, kind):
     """CriticEnsemble: one batched call gives every member's Q and parameter gradients (to 1e-5),
     stays invariant for invariant members after Adam steps on the stacked tensors, and converts to
@@ -383,19 +460,22 @@ def test_critic_ensemble_equals_its_members(reps, kind):
         rotated = np.einsum("ij,gjk,lk->gil", rot, in_mats, rot)
         make = lambda: QCritic(equivariant_mlp(rotated, trivial, group, (32, 32)), obs_dim, act_dim, (32, 32))  # noqa: E731
     elif kind.startswith("invariant"):
-        make = lambda: InvariantCritic(reps["obs_rep"], reps["act_rep"], (32, 32), layer_norm="ln" in kind)  # noqa: E731
+        norm = {"invariant": "none", "invariant+ln": "layer", "invariant+brn": "batch_renorm"}[kind]
+        make = lambda: InvariantCritic(reps["obs_rep"], reps["act_rep"], (32, 32), norm=norm)  # noqa: E731
     else:
-        make = lambda: MLPCritic(obs_dim, act_dim, (32, 32), layer_norm=True)  # noqa: E731
+        norm = {"mlp+ln": "layer", "mlp+brn": "batch_renorm"}[kind]
+        make = lambda: MLPCritic(obs_dim, act_dim, (32, 32), norm=norm)  # noqa: E731
     members = [make() for _ in range(2)]
     ensemble = CriticEnsemble(members)
     assert (kind == "fallback") == any(isinstance(m, StackedMembers) for m in ensemble.net)
     obs, act = data(reps)
     q = ensemble(obs, act)
     assert q.shape == (2, len(obs))
-    assert (q - torch.stack([m(obs, act) for m in members])).abs().max() < 1e-5
+    q_members = torch.stack([m(obs, act) for m in members])  # one call each, as the ensemble's
+    assert (q - q_members).abs().max() < 1e-5
     target = torch.randn(len(obs))
     ((q - target) ** 2).mean(-1).sum().backward()
-    sum(((m(obs, act) - target) ** 2).mean() for m in members).backward()
+    ((q_members - target) ** 2).mean(-1).sum().backward()
     grads = ensemble.unstack_state_dicts({n: p.grad for n, p in ensemble.named_parameters()})
     for member, grad in zip(members, grads):
         for name, p in member.named_parameters():
@@ -404,7 +484,9 @@ def test_critic_ensemble_equals_its_members(reps, kind):
     states = ensemble.unstack_state_dicts()
     for member, state in zip(members, states):
         assert state.keys() == member.state_dict().keys()
-        assert all(torch.equal(state[k], v) for k, v in member.state_dict().items())
+        params = dict(member.named_parameters())  # BatchRenorm's running statistics: one update each, to round-off
+        assert all(torch.equal(state[k], v) if k in params else torch.allclose(state[k], v, atol=1e-6)
+                   for k, v in member.state_dict().items())
     assert all(torch.equal(a, b) for a, b in zip(ensemble.stack_state_dicts(states).values(),
                                                  ensemble.state_dict().values()))
     rebuilt = ensemble.unstack()
@@ -412,7 +494,7 @@ def test_critic_ensemble_equals_its_members(reps, kind):
         assert all(torch.equal(r(obs, act), m(obs, act)) for r, m in zip(rebuilt, members))
         next(rebuilt[0].parameters()).add_(1.0)
         assert torch.equal(ensemble(obs, act), q.detach())
-    if kind != "mlp+ln":  # invariance survives steps on the stacked parameters
+    if not kind.startswith("mlp"):  # invariance survives steps on the stacked parameters
         opt = torch.optim.Adam(ensemble.parameters(), lr=1e-2, fused=True)
         for _ in range(3):
             opt.zero_grad()

@@ -205,6 +205,51 @@ def test_sac_update_every_mode(mode):
 
 
 
+@pytest.mark.parametrize("mode", ["none", "loss+augment", "equivariant"])
+def test_crossq_update_fits_its_target_without_target_critics(mode):
+    """CrossQ's update: no targets; the critics' batch statistics are those of (s, a) and (s', a')
+    together; the actor moves only on its steps (policy delay), against the critics' running statistics,
+    leaving them in training mode; Q approaches the fixed point of its own target on a fixed batch; an
+    equivariant agent's critics stay invariant."""
+    from symslip.nets import BatchRenorm
+    from symslip.sac.update import crossq_update
+
+    sym = robot_symmetry(load_robot("bolt"))
+    modes = parse_symmetry(mode)
+    torch.manual_seed(0)
+    agent = SACAgent(*make_networks(sym, "equivariant" in modes, (32, 32), "batch_renorm"), lr=3e-3,
+                     targets=False, adam_beta1=0.5)
+    assert agent.targets is None and agent.critic_opt.param_groups[0]["betas"] == (0.5, 0.999)
+    assert not any(k.startswith("targets") for k in agent.state_dict())
+    B = 64
+    batch = TensorDict(obs=torch.randn(B, 24), action=torch.rand(B, 6) * 2 - 1, reward=torch.rand(B),
+                       next_obs=torch.randn(B, 24), done=torch.ones(B), batch_size=[B])  # y = r: a fixed target
+    norms = [m for m in agent.critics.modules() if isinstance(m, BatchRenorm)]
+    seen = []
+    norms[0].register_forward_hook(lambda m, inputs, out: seen.append(inputs[0].shape[1]))
+    aug, reg = Augment(sym) if "augment" in modes else None, SymmetryLoss(sym) if "loss" in modes else None
+    actor = {k: v.clone() for k, v in agent.actor.state_dict().items()}
+    first = crossq_update(agent, batch, 0.99, 0.005, -6.0, aug, reg, actor_step=False)
+    assert set(first) == {"q_loss"} and all(torch.equal(v, agent.actor.state_dict()[k]) for k, v in actor.items())
+    n_crit = B * (len(sym.elements) if aug else 1)
+    assert seen == [2 * n_crit]  # one critic call on the joint batch
+    stats = crossq_update(agent, batch, 0.99, 0.005, -6.0, aug, reg, actor_step=True)
+    assert seen[1:] == [2 * n_crit, B]  # the actor step's call, on B, in evaluation mode: no statistics moved
+    assert int(norms[0].batches) == 2 and agent.critics.training
+    assert not all(torch.equal(v, agent.actor.state_dict()[k]) for k, v in actor.items())
+    assert {"q_loss", "actor_loss", "alpha_loss", "entropy"} <= set(stats)
+    for _ in range(150):
+        stats = crossq_update(agent, batch, 0.99, 0.005, -6.0, aug, reg, actor_step=False)
+    assert stats["q_loss"] < 0.1 * first["q_loss"]
+    if "equivariant" in modes:
+        obs, act = torch.randn(16, 24), torch.rand(16, 6)
+        g = sym.elements[1]
+        for training in (True, False):
+            agent.critics.train(training)
+            q = agent.critics(torch.cat([obs, sym.mirror_obs(obs, g)]), torch.cat([act, sym.mirror_action(act, g)]))
+            assert torch.allclose(q[:, :16], q[:, 16:], atol=1e-5)
+
+
 def test_sac_update_uses_the_batch_discount_of_n_step_transitions():
     """A ``discount`` field of γ everywhere gives SAC's one-step update exactly; another discount does not."""
     sym = robot_symmetry(load_robot("bolt"))
@@ -470,15 +515,16 @@ def test_resume_after_kill_is_bit_identical(tmp_path):
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=470)
 
 
-@pytest.mark.parametrize("update", ["sequential", "simultaneous"])
+@pytest.mark.parametrize("update", ["sequential", "simultaneous", "crossq"])
 def test_resume_with_several_envs_and_pink_noise_is_bit_identical(tmp_path, update):
-    config = lambda: small_config(total_steps=600, symmetry="equivariant", n_envs=3, utd_ratio=0.5,  # noqa: E731
-                                  exploration="pink", eval_interval=150, n_step=3, critic_norm="layer",
-                                  update=update, threads=2)
+    crossq = {"critic_norm": "batch_renorm", "policy_delay": 3, "adam_beta1": 0.5} if update == "crossq" else {}
+    config = lambda: small_config(**{"total_steps": 600, "symmetry": "equivariant", "n_envs": 3,  # noqa: E731
+                                     "utd_ratio": 0.5, "exploration": "pink", "eval_interval": 150, "n_step": 3,
+                                     "critic_norm": "layer", "update": update, "threads": 2, **crossq})
     check_resume_after_kill_is_bit_identical(tmp_path, config, toy_env(), kill_at=471)
 
 
-@pytest.mark.parametrize("update", ["sequential", "simultaneous"])
+@pytest.mark.parametrize("update", ["sequential", "simultaneous", "crossq"])
 def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch, update):
     """A run on 2 torch threads ends with the 1-thread run's weights and metrics, bit for bit (GEMMs
     split their output, not their sums, across threads; the simultaneous update's actor step runs on a
@@ -496,8 +542,9 @@ def test_learner_threads_change_the_speed_not_the_numbers(tmp_path, monkeypatch,
     monkeypatch.setattr(trainer_module, "TwoThreads", CountingThreads)
     runs = {}
     for threads in (1, 2):
+        crossq = {"critic_norm": "batch_renorm", "policy_delay": 3} if update == "crossq" else {"critic_norm": "layer"}
         config = small_config(total_steps=500, warmup_steps=100, hidden=(256, 256), batch_size=256,
-                              symmetry="equivariant", critic_norm="layer", n_step=3, threads=threads, update=update)
+                              symmetry="equivariant", n_step=3, threads=threads, update=update, **crossq)
         before = torch.get_num_threads()
         runs[threads] = train(config, tmp_path / f"t{threads}", env_fn=toy_env(), progress=False)
         assert torch.get_num_threads() == before
@@ -681,10 +728,17 @@ def test_presets_and_bad_values_are_named():
         SACConfig(n_envs=0)
     with pytest.raises(ValueError, match="n_step"):
         SACConfig(n_step=0)
-    with pytest.raises(ValueError, match="critic_norm = 'batch'; valid: 'none', 'layer'"):
+    with pytest.raises(ValueError, match="critic_norm = 'batch'; valid: 'none', 'layer', 'batch_renorm'"):
         SACConfig(critic_norm="batch")
-    with pytest.raises(ValueError, match="update = 'async'; valid: 'sequential', 'simultaneous'"):
+    with pytest.raises(ValueError, match="update = 'async'; valid: 'sequential', 'simultaneous', 'crossq'"):
         SACConfig(update="async")
+    with pytest.raises(ValueError, match="critic_norm = 'batch_renorm' needs update = 'crossq' \\(got 'simultaneous'\\)"):
+        SACConfig(critic_norm="batch_renorm", update="simultaneous")
+    with pytest.raises(ValueError, match="policy_delay = 3 needs update = 'crossq'"):
+        SACConfig(policy_delay=3)
+    for bad in ({"policy_delay": 0, "update": "crossq"}, {"adam_beta1": 1.0}):
+        with pytest.raises(ValueError, match=f"SACConfig.{next(iter(bad))}"):
+            SACConfig(**bad)
 
 
 def test_nan_loss_stops_with_last_good_checkpoint_named(tmp_path):
@@ -710,6 +764,11 @@ def test_checkpoint_of_another_robot_is_rejected(tmp_path):
         evaluate(out, episodes=1, env_fn=toy_env(), robot="solo")
     with pytest.raises(CheckpointError, match="equivariant"):
         Trainer(small_config(total_steps=500, symmetry="equivariant"), out, env_fn=toy_env(), resume=True)
+    with pytest.raises(CheckpointError, match="critic_norm='none', but this run has critic_norm='batch_renorm'"):
+        Trainer(small_config(total_steps=500, update="crossq", critic_norm="batch_renorm"), out, env_fn=toy_env(),
+                resume=True)
+    with pytest.raises(CheckpointError, match="targets=True, but this run has targets=False"):  # CrossQ has none
+        Trainer(small_config(total_steps=500, update="crossq"), out, env_fn=toy_env(), resume=True)
     with pytest.raises(ValueError, match="already holds a run"):
         Trainer(small_config(), out, env_fn=toy_env())
 

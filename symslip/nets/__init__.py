@@ -6,10 +6,11 @@ from symslip.nets.equivariant import (EquivariantLinear, RegularLinear, RepLike,
                                       common_group, equivariant_mlp, fourier_diagonal,
                                       regular_matrices, rep_matrices, signed_permutation)
 from symslip.nets.export import export
+from symslip.nets.norm import NORMS, BatchRenorm
 from symslip.nets.mlp import (LOG_STD_MAX, LOG_STD_MIN, GaussianActor, MLPActor, MLPCritic,
                               QCritic, mlp)
 
-__all__ = ["EquivariantActor", "InvariantCritic", "CriticEnsemble", "EquivariantLinear", "RegularLinear", "RepLike",
+__all__ = ["NORMS", "BatchRenorm", "EquivariantActor", "InvariantCritic", "CriticEnsemble", "EquivariantLinear", "RegularLinear", "RepLike",
            "block_diag", "common_group", "equivariant_mlp", "fourier_diagonal",
            "regular_matrices", "rep_matrices", "signed_permutation", "export", "LOG_STD_MAX",
            "LOG_STD_MIN", "GaussianActor", "MLPActor", "MLPCritic", "QCritic", "mlp"]

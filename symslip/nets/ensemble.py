@@ -5,7 +5,8 @@ with or without LayerNorm) along a new leading dimension and evaluates all k on 
 call per layer: nn.Linear and EquivariantLinear become one baddbmm over the k members (the
 equivariant weights of all k expanded from their orbit parameters by one matmul), RegularLinear
 one pair of Fourier matmuls and one baddbmm over the (|G| × k) blocks, LayerNorm and ReLU one
-call on the (k, batch, features) activations. The arithmetic is the members' own, so the values
+call on the (k, batch, features) activations, BatchRenorm one layer with k members (statistics per
+member). The arithmetic is the members' own, so the values
 equal the k separate critics' to float round-off, and an invariant member stays exactly invariant.
 
 Parameters are named like the members' (``net.<layer>.<name>``), each the members' tensors stacked
@@ -24,6 +25,7 @@ from torch import Tensor, nn
 
 from symslip.nets.equivariant import EquivariantLinear, RegularLinear
 from symslip.nets.mlp import QCritic
+from symslip.nets.norm import BatchRenorm
 
 
 class _Stacked(nn.Module):
@@ -164,6 +166,8 @@ def _stack_layer(members: Sequence[nn.Module]) -> nn.Module:
         return nn.ReLU()
     if isinstance(first, nn.LayerNorm) and not first.elementwise_affine:
         return StackedLayerNorm(first)
+    if isinstance(first, BatchRenorm):
+        return BatchRenorm.stack(list(members))
     if isinstance(first, nn.Linear):
         return StackedLinear(members)
     if isinstance(first, EquivariantLinear) and first.permutation:
@@ -202,7 +206,7 @@ class CriticEnsemble(nn.Module):
         out = {}
         for name, tensor in state.items():
             owner, leaf, _ = self._locate(name)
-            if isinstance(owner, _Stacked):
+            if isinstance(owner, (_Stacked, BatchRenorm)):
                 out[name] = owner.member_tensor(leaf, tensor, i)
             else:  # StackedMembers
                 j, member, rest = owner
@@ -224,7 +228,7 @@ class CriticEnsemble(nn.Module):
         out = {}
         for name in self.state_dict() if names is None else names:
             owner, leaf, _ = self._locate(name)
-            if isinstance(owner, _Stacked):
+            if isinstance(owner, (_Stacked, BatchRenorm)):
                 out[name] = owner.stack_tensors(leaf, [s[name] for s in states])
             else:
                 j, member, rest = owner
@@ -238,7 +242,7 @@ class CriticEnsemble(nn.Module):
         layer = self.net[int(parts[1])]
         if isinstance(layer, StackedMembers):
             return (int(parts[1]), int(parts[3]), ".".join(parts[4:])), None, name
-        if isinstance(layer, _Stacked) and len(parts) == 3:
+        if isinstance(layer, (_Stacked, BatchRenorm)) and len(parts) == 3:
             return layer, parts[2], name
         raise KeyError(f"{name} is no parameter of the ensemble")
 

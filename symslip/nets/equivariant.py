@@ -29,6 +29,8 @@ import torch.nn.functional as F
 from escnn.group import Group, Representation
 from torch import Tensor, nn
 
+from symslip.nets.norm import hidden_norm
+
 RepLike = Representation | np.ndarray
 """An escnn representation, or the stack (|G|, d, d) of its matrices in `group.elements` order."""
 
@@ -309,12 +311,12 @@ def common_group(*reps: Representation) -> Group:
 
 
 def equivariant_mlp(in_rep: RepLike, out_rep: RepLike, group: Group,
-                    hidden: Sequence[int], layer_norm: bool = False) -> nn.Sequential:
+                    hidden: Sequence[int], norm: str = "none") -> nn.Sequential:
     """ρ_in → ρ_out equivariant MLP whose hidden layers are copies of the regular representation
     of `group` (ReLU is pointwise, so it commutes with their permutations): EquivariantLinear
-    layers, RegularLinear between hidden layers where it applies. ``layer_norm``: LayerNorm without
-    affine parameters before each ReLU (it commutes with permutations too). ValueError if a width
-    is not divisible by |G|."""
+    layers, RegularLinear between hidden layers where it applies. ``norm``: `hidden_norm` before each
+    ReLU (LayerNorm, or BatchRenorm with one block per group element: both commute with the
+    permutations). ValueError if a width is not divisible by |G|."""
     order = group.order()
     for width in hidden:
         if width % order:
@@ -326,8 +328,7 @@ def equivariant_mlp(in_rep: RepLike, out_rep: RepLike, group: Group,
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(reps[:-1], reps[1:])):
         if i:
-            if layer_norm:
-                layers.append(nn.LayerNorm(hidden[i - 1], elementwise_affine=False))
+            layers += hidden_norm(norm, hidden[i - 1], order)
             layers.append(nn.ReLU())
         if 0 < i < len(copies) and fourier_diagonal(group):
             layers.append(RegularLinear(group, copies[i - 1], copies[i]))

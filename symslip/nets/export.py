@@ -8,6 +8,7 @@ from torch import nn
 
 from symslip.nets.equivariant import EquivariantLinear, RegularLinear
 from symslip.nets.mlp import GaussianActor, MLPActor, MLPCritic, QCritic
+from symslip.nets.norm import BatchRenorm
 
 
 @torch.no_grad()
@@ -15,7 +16,8 @@ def export(module: nn.Module) -> nn.Module:
     """A plain torch module computing the same function as `module`, independent of it.
 
     EquivariantLinear, RegularLinear -> nn.Linear; actors -> MLPActor; critics -> MLPCritic;
-    nn.Sequential is exported child by child; plain nn.Linear / nn.ReLU / nn.LayerNorm are copied.
+    nn.Sequential is exported child by child; plain nn.Linear / nn.ReLU / nn.LayerNorm and
+    BatchRenorm (plain torch already) are copied.
     """
     if isinstance(module, (EquivariantLinear, RegularLinear)):
         weight, bias = module.expand()
@@ -27,7 +29,7 @@ def export(module: nn.Module) -> nn.Module:
         return linear
     if isinstance(module, nn.Sequential):
         return nn.Sequential(*(export(m) for m in module))
-    if isinstance(module, (nn.Linear, nn.ReLU, nn.LayerNorm, MLPActor, MLPCritic)):
+    if isinstance(module, (nn.Linear, nn.ReLU, nn.LayerNorm, BatchRenorm, MLPActor, MLPCritic)):
         return copy.deepcopy(module)
     if isinstance(module, (GaussianActor, QCritic)):
         plain = (MLPActor if isinstance(module, GaussianActor) else MLPCritic)(
@@ -36,4 +38,4 @@ def export(module: nn.Module) -> nn.Module:
         plain.train(module.training)
         return plain
     raise TypeError(f"cannot export {type(module).__name__}: expected an actor, critic, "
-                    f"EquivariantLinear, RegularLinear, nn.Sequential, nn.Linear, nn.ReLU or nn.LayerNorm")
+                    f"EquivariantLinear, RegularLinear, nn.Sequential, nn.Linear, nn.ReLU, nn.LayerNorm or BatchRenorm")

@@ -6,17 +6,18 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
+from symslip.nets.norm import hidden_norm
+
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
 
-def mlp(sizes: Sequence[int], layer_norm: bool = False) -> nn.Sequential:
-    """Linear layers of the given sizes with ReLU between them (none after the last); with
-    ``layer_norm`` every hidden layer is Linear → LayerNorm (no affine) → ReLU."""
+def mlp(sizes: Sequence[int], norm: str = "none") -> nn.Sequential:
+    """Linear layers of the given sizes with ReLU between them (none after the last); every hidden
+    layer is Linear → `hidden_norm` ``norm`` → ReLU."""
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
         if i:
-            if layer_norm:
-                layers.append(nn.LayerNorm(a, elementwise_affine=False))
+            layers += hidden_norm(norm, a)
             layers.append(nn.ReLU())
         layers.append(nn.Linear(a, b))
     return nn.Sequential(*layers)
@@ -55,8 +56,8 @@ class MLPActor(GaussianActor):
 
 
 class MLPCritic(QCritic):
-    """Plain MLP critic: (obs, act) -> Q (batch,); ``layer_norm``: LayerNorm on the hidden layers."""
+    """Plain MLP critic: (obs, act) -> Q (batch,); ``norm``: the hidden layers' normalisation (`NORMS`)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256),
-                 layer_norm: bool = False) -> None:
-        super().__init__(mlp([obs_dim + act_dim, *hidden, 1], layer_norm), obs_dim, act_dim, hidden)
+                 norm: str = "none") -> None:
+        super().__init__(mlp([obs_dim + act_dim, *hidden, 1], norm), obs_dim, act_dim, hidden)

@@ -74,7 +74,7 @@ def check_compatible(meta: dict, expected: dict, path: Path) -> None:
 
     if any(meta.get(k) != expected[k] for k in ("robot", "obs_dim", "act_dim")):
         raise CheckpointError(f"checkpoint {path} is from {describe(meta)}, but this run is {describe(expected)}")
-    for key, old in (("equivariant", None), ("hidden", None), ("critic_norm", "none")):
-        if meta.get(key, old) != expected.get(key, old):  # checkpoints before critic_norm had none
+    for key, old in (("equivariant", None), ("hidden", None), ("critic_norm", "none"), ("targets", True)):
+        if meta.get(key, old) != expected.get(key, old):  # older checkpoints: no critic_norm, with targets
             raise CheckpointError(f"checkpoint {path} has {key}={meta.get(key, old)!r}, but this run has "
                                   f"{key}={expected.get(key, old)!r}")

@@ -63,6 +63,7 @@ class SACConfig:
     batch_size: int = 256
     hidden: tuple[int, ...] = (256, 256)
     critic_norm: str = "none"             # "none" (paper) | "layer": LayerNorm on the critics' hidden layers
+                                          # | "batch_renorm": CrossQ's batch renormalisation (update="crossq" only)
     tau: float = 0.005
     init_alpha: float = 0.05             # rewards are in [0, 1]: alpha = 1 lets entropy swamp them early
     target_entropy: float | None = None   # None: −|A|
@@ -77,6 +78,9 @@ class SACConfig:
     noise_beta: float = 1.0
     update: str = "sequential"            # "sequential" (the actor step sees the critics after theirs) | "simultaneous": every
                                           # loss at the update's starting parameters, the actor step on a 2nd thread where threads ≥ 2
+                                          # | "crossq": CrossQ's (no target critics, one critic call on (s, a) and (s', a'))
+    policy_delay: int = 1                 # update="crossq": an actor step every this many updates (CrossQ: 3)
+    adam_beta1: float = 0.9               # every Adam's β1 (CrossQ: 0.5)
     device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
     threads: int = 1                      # torch intra-op threads of the training process (0: one per core it may use,
                                           # less env_workers); results do not depend on it (tested), only speed
@@ -136,10 +140,17 @@ class SACConfig:
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "flight_reward": 0 <= self.flight_reward <= 1, "swing_reward": 0 <= self.swing_reward <= 1,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
-                  "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from)}
+                  "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from),
+                  "policy_delay": isinstance(self.policy_delay, int) and self.policy_delay >= 1,
+                  "adam_beta1": 0 <= self.adam_beta1 < 1}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}")
+        if self.update != "crossq" and (self.critic_norm == "batch_renorm" or self.policy_delay != 1):
+            bad = "critic_norm = 'batch_renorm'" if self.critic_norm == "batch_renorm" else \
+                f"policy_delay = {self.policy_delay}"
+            raise ValueError(f"SACConfig.{bad} needs update = 'crossq' (got {self.update!r}): batch-renormalised "
+                             f"critics and a policy delay are CrossQ's, whose update has no target critics")
         if not (isinstance(self.env_workers, int) and 0 <= self.env_workers <= self.n_envs):
             raise ValueError(f"invalid SACConfig.env_workers = {self.env_workers!r}; valid: an integer from 0 "
                              f"(envs in the learner's process) to SACConfig.n_envs = {self.n_envs}")

@@ -15,11 +15,12 @@ from tensordict import TensorDict
 from torch import Tensor, nn
 
 from symslip.groups import Symmetry
-from symslip.nets import EquivariantActor, InvariantCritic, MLPActor, MLPCritic
+from symslip.nets import NORMS, EquivariantActor, InvariantCritic, MLPActor, MLPCritic
 
 
-CRITIC_NORMS = ("none", "layer")
-"""Critic hidden-layer normalisation: none (the paper's) or LayerNorm (Ball et al. 2023, RLPD)."""
+CRITIC_NORMS = NORMS
+"""Critic hidden-layer normalisation: none (the paper's), LayerNorm (Ball et al. 2023, RLPD) or
+batch renormalisation (CrossQ, Bhatt et al. 2024; only with its update, ``update="crossq"``)."""
 
 
 class SymmetryLoss:
@@ -67,17 +68,16 @@ class Augment:
 def make_networks(symmetry: Symmetry, equivariant: bool, hidden: Sequence[int] = (256, 256),
                   critic_norm: str = "none") -> tuple[nn.Module, nn.Module, nn.Module]:
     """(actor, critic1, critic2): equivariant actor + invariant critics, or plain MLPs;
-    ``critic_norm`` "layer" puts LayerNorm on the critics' hidden layers."""
+    ``critic_norm`` (`CRITIC_NORMS`) normalises the critics' hidden layers."""
     if critic_norm not in CRITIC_NORMS:
         raise ValueError(f"unknown critic_norm {critic_norm!r}; valid: {', '.join(map(repr, CRITIC_NORMS))}")
-    ln = critic_norm == "layer"
     if equivariant:
         return (EquivariantActor(symmetry.obs_rep, symmetry.action_rep, symmetry.std_rep, hidden),
-                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, ln),
-                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, ln))
+                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, critic_norm),
+                InvariantCritic(symmetry.obs_rep, symmetry.action_rep, hidden, critic_norm))
     obs_dim, act_dim = symmetry.obs_layout.size, symmetry.action_layout.size
-    return (MLPActor(obs_dim, act_dim, hidden), MLPCritic(obs_dim, act_dim, hidden, ln),
-            MLPCritic(obs_dim, act_dim, hidden, ln))
+    return (MLPActor(obs_dim, act_dim, hidden), MLPCritic(obs_dim, act_dim, hidden, critic_norm),
+            MLPCritic(obs_dim, act_dim, hidden, critic_norm))
 
 
 @torch.no_grad()

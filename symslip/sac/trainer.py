@@ -133,7 +133,13 @@ def run_meta(env: gym.Env, config: SACConfig) -> dict:
     name = robot.name if robot is not None else env.spec.id if env.spec is not None else config.robot
     return {"robot": name, "obs_dim": sym.obs_layout.size,
             "act_dim": sym.action_layout.size, "equivariant": "equivariant" in config.modes,
-            "hidden": list(config.hidden), "critic_norm": config.critic_norm}
+            "hidden": list(config.hidden), "critic_norm": config.critic_norm,
+            "targets": meta_targets(config)}
+
+
+def meta_targets(config: SACConfig) -> bool:
+    """Whether the agent has target critics (every update but CrossQ's)."""
+    return config.update != "crossq"
 
 
 class Trainer:
@@ -189,7 +195,8 @@ class Trainer:
         modes = config.modes
         torch.manual_seed(config.seed)
         self.agent = SACAgent(*make_networks(self.symmetry, "equivariant" in modes, config.hidden, config.critic_norm),
-                              lr=config.lr, init_alpha=config.init_alpha, device=self.device)
+                              lr=config.lr, init_alpha=config.init_alpha, device=self.device,
+                              targets=meta_targets(config), adam_beta1=config.adam_beta1)
         # Collection runs on CPU; with a learner elsewhere the collector acts with a CPU copy.
         self.behaviour = self.agent.actor if self.device.type == "cpu" else export(self.agent.actor).cpu()
         self.augment = Augment(self.symmetry) if "augment" in modes else None
@@ -271,10 +278,12 @@ class Trainer:
         cfg = self.config
         batch = self.buffer.sample().to(self.device)
         extra = {"threads": self.two_threads} if self.two_threads is not None else {}  # run() made it
+        if cfg.update == "crossq":
+            extra["actor_step"] = self.updates % cfg.policy_delay == 0
         stats = UPDATES[cfg.update](self.agent, batch, cfg.gamma, cfg.tau, cfg.target_entropy, self.augment,
                                     self.sym_loss, **extra)
         self.updates += 1
-        self.last_stats = {k: v.item() for k, v in stats.items()}
+        self.last_stats = {**self.last_stats, **{k: v.item() for k, v in stats.items()}}
         if not all(map(math.isfinite, self.last_stats.values())):
             where = (f"last good checkpoint: {self.checkpoint_path} (step {self.checkpoint_step})"
                      if self.checkpoint_path else "no checkpoint had been written")

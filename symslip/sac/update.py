@@ -1,6 +1,7 @@
 """The SAC agent (actor, twin critics and their targets, temperature) and its update, in two orders:
 `sac_update` (the actor step after the critic step, against the fresh critics) and
-`simultaneous_sac_update` (every loss at the starting parameters; its two steps can run at once)."""
+`simultaneous_sac_update` (every loss at the starting parameters; its two steps can run at once);
+and `crossq_update`, CrossQ's form of it (no targets; batch-renormalised critics)."""
 from __future__ import annotations
 
 import copy
@@ -21,14 +22,15 @@ ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
 
 
 def assemble_agent(agent: nn.Module, actor: nn.Module, critics: nn.Module, lr: float, init_alpha: float,
-                   device: torch.device | str) -> None:
+                   device: torch.device | str, targets: bool = True, adam_beta1: float = 0.9) -> None:
     """Give ``agent`` its SAC parts: the actor, the twin ``critics`` (one module holding both), their
-    Polyak targets, log α, and one Adam per loss."""
+    Polyak targets (None without ``targets``), log α, and one Adam per loss (β = (adam_beta1, 0.999))."""
     agent.actor = actor.to(device)
     agent.critics = critics.to(device)
-    agent.targets = copy.deepcopy(agent.critics).requires_grad_(False)
+    agent.targets = copy.deepcopy(agent.critics).requires_grad_(False) if targets else None
     agent.log_alpha = nn.Parameter(torch.tensor(math.log(init_alpha), device=device))
-    adam = {"lr": lr, "fused": True}  # fused Adam: ~2x cheaper steps than the default on CPU
+    # fused Adam: ~2x cheaper steps than the default on CPU
+    adam = {"lr": lr, "betas": (adam_beta1, 0.999), "fused": True}
     agent.actor_opt = torch.optim.Adam(agent.actor.parameters(), **adam)
     agent.critic_opt = torch.optim.Adam(agent.critics.parameters(), **adam)
     agent.alpha_opt = torch.optim.Adam([agent.log_alpha], **adam)
@@ -41,13 +43,14 @@ class SACAgent(nn.Module):
     dimension of 2: one call evaluates both), and so are their targets (``targets``); the critic
     Adam steps the stacked tensors. State dicts of the older layout, with the two critics apart
     under ``critics.0`` / ``critics.1`` (and ``targets.0`` / ``targets.1``), load too, and so do
-    their optimizer states (`load_optim_state_dict`).
+    their optimizer states (`load_optim_state_dict`). Without ``targets`` (CrossQ) ``targets`` is None.
     """
 
     def __init__(self, actor: nn.Module, critic1: nn.Module, critic2: nn.Module,
-                 lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu") -> None:
+                 lr: float = 3e-4, init_alpha: float = 1.0, device: torch.device | str = "cpu",
+                 targets: bool = True, adam_beta1: float = 0.9) -> None:
         super().__init__()
-        assemble_agent(self, actor, CriticEnsemble([critic1, critic2]), lr, init_alpha, device)
+        assemble_agent(self, actor, CriticEnsemble([critic1, critic2]), lr, init_alpha, device, targets, adam_beta1)
         self._register_load_state_dict_pre_hook(self._stack_two_critic_state)
 
     def _stack_two_critic_state(self, state: dict, prefix: str, *_) -> None:
@@ -59,9 +62,9 @@ class SACAgent(nn.Module):
             for key in [k for k in state if k.startswith(head) and k[len(head):].split(".")[0].isdigit()]:
                 index, _, rest = key[len(head):].partition(".")
                 members.setdefault(int(index), {})[rest] = state.pop(key)
-            if not members:
+            ensemble: CriticEnsemble | None = getattr(self, which)
+            if not members or ensemble is None:
                 continue
-            ensemble: CriticEnsemble = getattr(self, which)
             if sorted(members) != list(range(ensemble.k)):
                 raise RuntimeError(f"state dict has {which} {sorted(members)}, this agent has {ensemble.k} "
                                    f"(stacked in one CriticEnsemble)")
@@ -287,5 +290,43 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
     return {"q_loss": q_loss, **losses}
 
 
-UPDATES = {"sequential": sac_update, "simultaneous": simultaneous_sac_update}
+def crossq_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,
+                  augment: Callable[[TensorDict], TensorDict] | None = None,
+                  actor_reg: ActorRegulariser | None = None, actor_step: bool = True) -> dict[str, Tensor]:
+    """One CrossQ update (Bhatt et al., ICLR 2024): SAC without target networks, its critics
+    batch-renormalised (`BatchRenorm`) and called once on the joint batch of (s, a) and (s', a'), so
+    that their batch statistics are those of both::
+
+        [Q_i(s, a); Q_i(s', a')] = Q_i([s; s'], [a; a']),   a' ~ π(·|s')
+        y   = r + γ (1 − d) sg[ min_i Q_i(s', a') − α log π(a'|s') ]
+        L_Q = Σ_i E_{B_Q} (Q_i(s, a) − y)²
+
+    on the critic batch B_Q = augment(B), then, where ``actor_step`` (CrossQ's policy delay: every
+    third update), L_π + L_reg and L_α of `sac_update` on B against the fresh critics in evaluation
+    mode (their running statistics). No Polyak step (``tau`` is unused). The losses not computed in
+    this update are left out of the returned dict.
+    """
+    crit = augment(batch) if augment is not None else batch
+    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
+    discount = crit["discount"] if "discount" in crit.keys() else gamma
+    alpha = agent.log_alpha.detach().exp()
+    with torch.no_grad():
+        next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
+    q, q_next = agent.critics(torch.cat([obs, next_obs]), torch.cat([action, next_action])).split(obs.shape[0], -1)
+    with torch.no_grad():
+        y = reward + discount * (1.0 - done) * (q_next.amin(0) - alpha * next_logp)
+    q_loss = (q - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
+    _step(agent.critic_opt, q_loss)
+    if not actor_step:
+        return {"q_loss": q_loss.detach()}
+    agent.critics.eval()
+    try:
+        losses = actor_alpha_step(agent, batch["obs"], alpha, target_entropy, actor_reg,
+                                  lambda o, a: agent.critics(o, a).amin(0))
+    finally:
+        agent.critics.train()
+    return {"q_loss": q_loss.detach(), **losses}
+
+
+UPDATES = {"sequential": sac_update, "simultaneous": simultaneous_sac_update, "crossq": crossq_update}
 """SACConfig.update -> the update function."""
