@@ -3,7 +3,7 @@ collector with N envs (one batched policy forward) at several replay ratios, and
 configuration (8 envs, 0.25 updates per step) with its envs in 1 or 2 worker processes that step
 while the learner updates (``env_workers``), and the ``default`` preset on 1 torch thread against 2
 (``threads``: one run on both cores), with either update (``update``: ``sequential`` against
-``simultaneous``, whose actor step runs on a second thread), side by side in one run.
+``simultaneous``, whose actor step runs on a second thread) or CrossQ's, side by side in one run.
 
     .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt] [--rounds 1]
 
@@ -26,6 +26,7 @@ import torch
 
 from symslip.sac import Trainer, preset_config
 
+CROSSQ = {"update": "crossq", "critic_norm": "batch_renorm", "policy_delay": 3, "adam_beta1": 0.5}
 CONFIGS = {
     "paper loop: 1 env, 1 update/step": {"n_envs": 1, "utd_ratio": 1.0},
     "collector: 8 envs, 1 update/step": {"n_envs": 8, "utd_ratio": 1.0},
@@ -44,6 +45,8 @@ CONFIGS = {
         {"preset": "default", "threads": 1, "update": "sequential", "env_workers": 1},
     "default preset, simultaneous update, 2 threads, envs in 1 env worker":
         {"preset": "default", "threads": 2, "update": "simultaneous", "env_workers": 1},
+    "default preset, CrossQ update, 1 thread": {"preset": "default", "threads": 1, **CROSSQ},
+    "default preset, CrossQ update, 2 threads": {"preset": "default", "threads": 2, **CROSSQ},
 }
 """Fields on top of the ``paper`` preset (or of the ``preset`` named)."""
 
