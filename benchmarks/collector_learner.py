@@ -81,11 +81,12 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=6000, help="timed env steps (after the warm-up)")
     p.add_argument("--warmup", type=int, default=1000, help="random-action steps before updates start")
     p.add_argument("--rounds", type=int, default=1, help="rounds over all configurations (median reported)")
-    p.add_argument("--only", default="", help="measure only the configurations whose name contains this")
+    p.add_argument("--only", action="append", default=[],
+                   help="measure only the configurations whose name contains this (repeatable: any of them)")
     args = p.parse_args()
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     torch.set_num_threads(1)
-    configs = {name: f for name, f in CONFIGS.items() if args.only in name}
+    configs = {name: f for name, f in CONFIGS.items() if not args.only or any(o in name for o in args.only)}
     rounds = [{name: measure(fields, args.robot, args.steps, args.warmup) for name, fields in configs.items()}
               for _ in range(args.rounds)]
     results = {name: tuple(statistics.median(r[name][i] for r in rounds) for i in (0, 1)) for name in configs}
