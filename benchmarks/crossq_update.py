@@ -2,7 +2,8 @@
 (s, a) and (s', a'), an actor step every ``policy_delay`` updates) against the default preset's
 simultaneous SAC update, on the default preset's networks and shapes, side by side in interleaved
 rounds: ms per update (CrossQ's averaged over whole policy-delay cycles) on 1 and 2 intra-op threads,
-and the simultaneous update with its actor step on a second thread as the trainer runs it on two cores.
+and the simultaneous update with its actor step on a second thread as the trainer runs it on two cores
+(in a second phase, after the first: see below).
 
     python benchmarks/crossq_update.py [--rounds 15] [--updates 12] [--policy-delay 3]
 
@@ -14,13 +15,12 @@ from __future__ import annotations
 import argparse
 import copy
 import os
-import statistics
 
 import torch
 
 from symslip.sac import SACAgent, make_networks
 from symslip.sac.update import TwoThreads, crossq_update, simultaneous_sac_update
-from timing import default_preset_setup, interleaved_times
+from timing import default_preset_setup, print_interleaved
 
 
 def main() -> None:
@@ -63,21 +63,17 @@ def main() -> None:
         return run
 
     d = args.policy_delay
-    fns = {"simultaneous, 1 thread": simultaneous(1, False),
-           f"crossq, actor every {d}, 1 thread": crossq(1, d),
-           "crossq, actor every update, 1 thread": crossq(1, 1),
-           "simultaneous, actor step on a 2nd thread": simultaneous(1, True),
-           f"crossq, actor every {d}, 2 threads": crossq(2, d)}
+    one = simultaneous(1, False)
+    # two phases, as benchmarks/simultaneous_update.py: once a second Python thread has run kernels,
+    # OpenMP's two-thread regions on this one slow down, so the 2-thread CrossQ form comes first
+    phases = [{"simultaneous, 1 thread": one, f"crossq, actor every {d}, 1 thread": crossq(1, d),
+               "crossq, actor every update, 1 thread": crossq(1, 1),
+               f"crossq, actor every {d}, 2 threads": crossq(2, d)},
+              {"simultaneous, 1 thread": one, "simultaneous, actor step on a 2nd thread": simultaneous(1, True)}]
     print(f"default preset's networks ({list(cfg.hidden)}, equivariant), batch {cfg.batch_size}; "
           f"load average {os.getloadavg()[0]:.2f} (1 min); cores {len(os.sched_getaffinity(0))}")
-    for fn in fns.values():  # warm up
-        for _ in range(2 * d):
-            fn()
-    times = interleaved_times(fns, args.rounds, args.updates)
-    base = statistics.median(times["simultaneous, 1 thread"])
-    for name, t in times.items():
-        med = statistics.median(t)
-        print(f"{name:44s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / base:5.2f}x")
+    for fns in phases:
+        print_interleaved(fns, args.rounds, args.updates, "simultaneous, 1 thread", warmup=2 * d)
     for threads in closers:
         threads.close()
 

@@ -15,13 +15,12 @@ from __future__ import annotations
 import argparse
 import copy
 import os
-import statistics
 
 import torch
 
 from symslip.sac import SACAgent, make_networks, sac_update
 from symslip.sac.update import TwoThreads, simultaneous_sac_update
-from timing import default_preset_setup, interleaved_times
+from timing import default_preset_setup, print_interleaved
 
 
 def main() -> None:
@@ -61,14 +60,7 @@ def main() -> None:
                "simultaneous, actor step on a 2nd thread": form("d", simultaneous_sac_update, 1, True)}]
     print(f"load average {os.getloadavg()[0]:.2f} (1 min); cores {len(os.sched_getaffinity(0))}")
     for fns in phases:
-        for fn in fns.values():  # warm up
-            for _ in range(5):
-                fn()
-        times = interleaved_times(fns, args.rounds, args.updates)
-        base = statistics.median(times["sac_update, 1 thread"])
-        for name, t in times.items():
-            med = statistics.median(t)
-            print(f"{name:46s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / base:5.2f}x")
+        print_interleaved(fns, args.rounds, args.updates, "sac_update, 1 thread")
     for _, threads in agents.values():
         if threads is not None:
             threads.close()

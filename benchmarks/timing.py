@@ -2,6 +2,7 @@
 a busy moment of the machine falls on all of them alike."""
 from __future__ import annotations
 
+import statistics
 import time
 from collections.abc import Callable
 
@@ -18,6 +19,20 @@ def interleaved_times(fns: dict[str, Callable[[], object]], rounds: int, calls: 
                 fn()
             times[name].append((time.perf_counter() - t) / calls)
     return times
+
+
+def print_interleaved(fns: dict[str, Callable[[], object]], rounds: int, calls: int, base: str,
+                      warmup: int = 5, width: int = 46) -> None:
+    """Warm every function up, time them with `interleaved_times` and print, per function, the median
+    and fastest round in ms and the median's ratio to function ``base``'s."""
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    times = interleaved_times(fns, rounds, calls)
+    ref = statistics.median(times[base])
+    for name, t in times.items():
+        med = statistics.median(t)
+        print(f"{name:{width}s} {1e3 * med:6.2f} ms (fastest {1e3 * min(t):6.2f})  {med / ref:5.2f}x")
 
 
 def default_preset_setup(batch_size: int | None = None, seed: int = 0):
