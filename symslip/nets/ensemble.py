@@ -50,6 +50,10 @@ class _Stacked(nn.Module):
         return torch.stack(list(tensors), self.stack_dims.get(name, 0))
 
 
+STACKED_LAYERS = (_Stacked, BatchRenorm)
+"""Layers whose parameters (and buffers) are the members' stacked, with ``member_tensor`` / ``stack_tensors``."""
+
+
 class StackedLinear(_Stacked):
     """k nn.Linear: weight (k, out, in), bias (k, out)."""
 
@@ -206,7 +210,7 @@ class CriticEnsemble(nn.Module):
         out = {}
         for name, tensor in state.items():
             owner, leaf, _ = self._locate(name)
-            if isinstance(owner, (_Stacked, BatchRenorm)):
+            if isinstance(owner, STACKED_LAYERS):
                 out[name] = owner.member_tensor(leaf, tensor, i)
             else:  # StackedMembers
                 j, member, rest = owner
@@ -228,7 +232,7 @@ class CriticEnsemble(nn.Module):
         out = {}
         for name in self.state_dict() if names is None else names:
             owner, leaf, _ = self._locate(name)
-            if isinstance(owner, (_Stacked, BatchRenorm)):
+            if isinstance(owner, STACKED_LAYERS):
                 out[name] = owner.stack_tensors(leaf, [s[name] for s in states])
             else:
                 j, member, rest = owner
@@ -242,7 +246,7 @@ class CriticEnsemble(nn.Module):
         layer = self.net[int(parts[1])]
         if isinstance(layer, StackedMembers):
             return (int(parts[1]), int(parts[3]), ".".join(parts[4:])), None, name
-        if isinstance(layer, (_Stacked, BatchRenorm)) and len(parts) == 3:
+        if isinstance(layer, STACKED_LAYERS) and len(parts) == 3:
             return layer, parts[2], name
         raise KeyError(f"{name} is no parameter of the ensemble")
 

@@ -71,32 +71,32 @@ class BatchRenorm(nn.Module):
                              f"got input of shape {tuple(x.shape)}")
         k, n = (self.members or 1), x.shape[-2]
         xs = x.reshape(k, n * self.blocks, self.channels)
-        # statistics over batch and blocks as matmuls with a row of 1/N: ~2x faster here than var_mean
-        # over those dimensions (a strided reduction), with the same numbers on any number of threads
-        row = xs.new_full((k, 1, n * self.blocks), 1.0 / (n * self.blocks))
-        running_std = (self.running_var + self.eps).sqrt().view(k, 1, self.channels)
-        running_mean = self.running_mean.view(k, 1, self.channels)
+
+        def per_channel(t: Tensor) -> Tensor:  # a (…, channels) tensor broadcast over batch and blocks
+            return t.view(k, 1, self.channels)
+        weight, bias = per_channel(self.weight), per_channel(self.bias)
+        running_mean, running_std = per_channel(self.running_mean), per_channel((self.running_var + self.eps).sqrt())
         if self.training:
+            # statistics over batch and blocks as matmuls with a row of 1/N: ~2x faster here than var_mean
+            # over those dimensions (a strided reduction), with the same numbers on any number of threads
+            row = xs.new_full((k, 1, n * self.blocks), 1.0 / (n * self.blocks))
             mean = torch.bmm(row, xs)
             xs = xs - mean
             var = torch.bmm(row, xs * xs)
             std = (var + self.eps).sqrt()
-            scale = self.weight.view(k, 1, self.channels) / std
+            scale, shift = weight / std, bias
             if self.batches >= self.warmup:
                 with torch.no_grad():
                     r = (std / running_std).clamp(1.0 / self.max_r, self.max_r)
                     d = ((mean - running_mean) / running_std).clamp(-self.max_d, self.max_d)
-                scale = scale * r
-                shift = self.bias.view(k, 1, self.channels) + self.weight.view(k, 1, self.channels) * d
-            else:
-                shift = self.bias.view(k, 1, self.channels)
+                scale, shift = scale * r, bias + weight * d
             with torch.no_grad():
                 self.running_mean.lerp_(mean.detach().view_as(self.running_mean), self.momentum)
                 self.running_var.lerp_(var.detach().view_as(self.running_var), self.momentum)
                 self.batches += 1
         else:
-            scale = self.weight.view(k, 1, self.channels) / running_std
-            shift = self.bias.view(k, 1, self.channels) - running_mean * scale
+            scale = weight / running_std
+            shift = bias - running_mean * scale
         return torch.addcmul(shift, xs, scale).reshape(x.shape)
 
     @classmethod

@@ -10,7 +10,8 @@ import torch.nn.functional as F
 from tensordict import TensorDict
 from torch import Tensor, nn
 
-from symslip.sac.update import ActorRegulariser, SACAgent, _step, actor_alpha_step, assemble_agent
+from symslip.sac.update import (ActorRegulariser, SACAgent, _step, actor_alpha_step, assemble_agent,
+                                critic_batch)
 
 
 class TwoCriticAgent(nn.Module):
@@ -35,14 +36,12 @@ def two_call_sac_update(agent: TwoCriticAgent, batch: TensorDict, gamma: float, 
                augment: Callable[[TensorDict], TensorDict] | None = None,
                actor_reg: ActorRegulariser | None = None) -> dict[str, Tensor]:
     """`symslip.sac.update.sac_update` as it was: each critic (and target) called on its own."""
-    crit = augment(batch) if augment is not None else batch
-    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
+    obs, action, reward, next_obs, done, discount = critic_batch(batch, augment, gamma)
     alpha = agent.log_alpha.detach().exp()
 
     with torch.no_grad():
         next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
         q_next = torch.min(*(q(next_obs, next_action) for q in agent.targets)) - alpha * next_logp
-        discount = crit["discount"] if "discount" in crit.keys() else gamma
         y = reward + discount * (1.0 - done) * q_next
     q_loss = sum(F.mse_loss(q(obs, action), y) for q in agent.critics)
     _step(agent.critic_opt, q_loss)

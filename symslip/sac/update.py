@@ -129,6 +129,15 @@ class SACAgent(nn.Module):
         return {"state": new, "param_groups": [{**group, "params": list(range(len(names)))}]}
 
 
+def critic_batch(batch: TensorDict, augment: Callable[[TensorDict], TensorDict] | None,
+                 gamma: float) -> tuple[Tensor, ...]:
+    """(s, a, r, s', d, discount) of the critic batch B_Q = augment(B) (B itself without augmentation);
+    discount is the batch's ``discount`` field (γ^k of n-step transitions) where it has one, else γ."""
+    crit = augment(batch) if augment is not None else batch
+    discount = crit["discount"] if "discount" in crit.keys() else gamma
+    return (*(crit[k] for k in ("obs", "action", "reward", "next_obs", "done")), discount)
+
+
 def _step(opt: torch.optim.Optimizer, loss: Tensor, params: list[Tensor] | None = None) -> None:
     opt.zero_grad(set_to_none=True)
     loss.backward(inputs=params)
@@ -162,14 +171,12 @@ def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, tar
     ``symslip.sac.reference.two_call_sac_update`` is the same update with one call per critic.
     Returns the detached losses, α and the policy entropy estimate −E log π.
     """
-    crit = augment(batch) if augment is not None else batch
-    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
+    obs, action, reward, next_obs, done, discount = critic_batch(batch, augment, gamma)
     alpha = agent.log_alpha.detach().exp()
 
     with torch.no_grad():
         next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
         q_next = agent.targets(next_obs, next_action).amin(0) - alpha * next_logp
-        discount = crit["discount"] if "discount" in crit.keys() else gamma
         y = reward + discount * (1.0 - done) * q_next
     q_loss = (agent.critics(obs, action) - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
     _step(agent.critic_opt, q_loss)
@@ -253,9 +260,7 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
     with and without ``threads`` (bit for bit) and on any number of cores. Targets last:
     Q̄_i ← (1 − τ) Q̄_i + τ Q_i.
     """
-    crit = augment(batch) if augment is not None else batch
-    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
-    discount = crit["discount"] if "discount" in crit.keys() else gamma
+    obs, action, reward, next_obs, done, discount = critic_batch(batch, augment, gamma)
     alpha = agent.log_alpha.detach().exp()
     next_noise = torch.randn(next_obs.shape[0], action.shape[-1], device=action.device)
     pi_noise = torch.randn(batch["obs"].shape[0], action.shape[-1], device=action.device)
@@ -306,9 +311,7 @@ def crossq_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, 
     mode (their running statistics). No Polyak step (``tau`` is unused). The losses not computed in
     this update are left out of the returned dict.
     """
-    crit = augment(batch) if augment is not None else batch
-    obs, action, reward, next_obs, done = (crit[k] for k in ("obs", "action", "reward", "next_obs", "done"))
-    discount = crit["discount"] if "discount" in crit.keys() else gamma
+    obs, action, reward, next_obs, done, discount = critic_batch(batch, augment, gamma)
     alpha = agent.log_alpha.detach().exp()
     with torch.no_grad():
         next_action, next_logp = agent.policy(next_obs)[2].rsample_and_log_prob()
