@@ -124,7 +124,7 @@ def cmd_slip(args) -> int:
 def cmd_report(args) -> int:
     from symslip.analysis.report import make_report
 
-    page = make_report(args.experiment, steps=args.steps)
+    page = make_report(args.experiment, steps=args.steps, include=tuple(args.include))
     print(f"report: {page}")
     return 0
 
@@ -382,6 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="figures and a Markdown page for an experiment folder")
     r.add_argument("experiment", type=Path, help="folder with trials/*/ (from experiments/bolt.py or solo.py)")
     r.add_argument("--steps", type=int, default=1000, help="length of the gait-analysis rollout per trial")
+    r.add_argument("--include", type=Path, action="append", default=[], metavar="RUN",
+                   help="also a run folder trained elsewhere (or a folder of them) whose configuration "
+                        "matches a trial's, e.g. a time-to-run seed (repeatable)")
     r.set_defaults(func=cmd_report)
 
     d = sub.add_parser("demo", help="the README's main job")

@@ -103,6 +103,19 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
     rows = json.loads((page.parent / "trials.json").read_text())
     assert {(r["bound"], r["symmetry"]) for r in rows} == {("slip", "equivariant"), ("const", "loss+augment")}
 
+    # A run committed elsewhere joins a cell's report through --include; the same trial twice is an error.
+    part = tmp_path / "part"
+    shutil.copytree(light / "trials" / names[0], part / "trials" / names[0])
+    elsewhere = light / "trials" / names[1]
+    page = make_report(part, steps=100, include=(elsewhere,))
+    rows = json.loads((page.parent / "trials.json").read_text())
+    assert {(r["bound"], r["symmetry"]) for r in rows} == {("slip", "equivariant"), ("const", "loss+augment")}
+    assert "## Included runs" in page.read_text() and f"light/trials/{names[1]}" in page.read_text()
+    with pytest.raises(ValueError, match="two runs of the trial"):
+        make_report(part, steps=100, include=(light / "trials",))
+    with pytest.raises(FileNotFoundError, match="neither a run folder"):
+        make_report(part, steps=100, include=(tmp_path / "nowhere",))
+
 
 def tiny_spec(out: Path, seed: int = 0, **overrides) -> dict:
     return {"trial": dict(robot="bolt", speed=1.05, bound="slip", symmetry="none", seed=seed),

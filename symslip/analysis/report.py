@@ -7,6 +7,7 @@ folders) and writes ``EXPERIMENT_DIR/report/`` with PNG figures and ``README.md`
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from collections import defaultdict
 from pathlib import Path
@@ -130,20 +131,41 @@ STOP_LENGTH = 1000
 """The target of the time-to-run figures: a mean deterministic evaluation of this many steps."""
 
 
-def _load_trials(exp_dir: Path) -> list[dict]:
-    trials = []
-    for cfg in sorted((exp_dir / "trials").glob("*/config.json")):
-        run = cfg.parent
-        config = json.loads(cfg.read_text())
-        trial = {"run": run, "config": config, "variant": tuple(config[k] for k in VARIANT_KEYS),
-                 "evals": eval_rows(run)}
-        if (run / "metrics.csv").is_file():
-            trial["episodes"] = episode_rows(run / "metrics.csv")
-        if (run / "eval.json").is_file():
-            trial["eval"] = json.loads((run / "eval.json").read_text())
-        if (run / "error.txt").is_file():
-            trial["error"] = (run / "error.txt").read_text().strip().splitlines()[-1]
-        trials.append(trial)
+def _load_trial(run: Path) -> dict:
+    config = json.loads((run / "config.json").read_text())
+    trial = {"run": run, "config": config, "variant": tuple(config[k] for k in VARIANT_KEYS), "evals": eval_rows(run)}
+    if (run / "metrics.csv").is_file():
+        trial["episodes"] = episode_rows(run / "metrics.csv")
+    if (run / "eval.json").is_file():
+        trial["eval"] = json.loads((run / "eval.json").read_text())
+    if (run / "error.txt").is_file():
+        trial["error"] = (run / "error.txt").read_text().strip().splitlines()[-1]
+    return trial
+
+
+def included_runs(path: Path) -> list[Path]:
+    """The training runs at ``path``: the folder itself when it holds a ``config.json`` (a
+    ``symslip train`` or ``time_to_run`` run), else its subfolders that hold one."""
+    path = Path(path)
+    if (path / "config.json").is_file():
+        return [path]
+    runs = sorted(c.parent for c in path.glob("*/config.json")) if path.is_dir() else []
+    if not runs:
+        raise FileNotFoundError(f"--include {path}: neither a run folder (config.json) nor a folder of runs")
+    return runs
+
+
+def _load_trials(exp_dir: Path, include: tuple[Path, ...] = ()) -> list[dict]:
+    """The trials of ``exp_dir/trials/*/`` and of the runs at each ``include`` path (marked
+    ``included``); two runs of one trial (robot, speed, bound, symmetry, seed) are an error."""
+    trials = [_load_trial(c.parent) for c in sorted((exp_dir / "trials").glob("*/config.json"))]
+    trials += [{**_load_trial(run), "included": True} for path in include for run in included_runs(path)]
+    seen: dict[tuple, Path] = {}
+    for t in trials:
+        key = (*t["variant"], t["config"]["seed"])
+        if key in seen:
+            raise ValueError(f"two runs of the trial {key}: {seen[key]} and {t['run']}")
+        seen[key] = t["run"]
     return trials
 
 
@@ -361,12 +383,14 @@ def claims_table(claims: list[dict]) -> list[str]:
         [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims]
 
 
-def make_report(exp_dir: Path, steps: int = 1000) -> Path:
-    """Write figures and ``report/README.md`` for an experiment folder; returns the page."""
+def make_report(exp_dir: Path, steps: int = 1000, include: tuple[Path, ...] = ()) -> Path:
+    """Write figures and ``report/README.md`` for an experiment folder, its trials and the runs at
+    each ``include`` path (runs committed elsewhere whose configuration matches a grid trial's, e.g.
+    a time-to-run seed); returns the page."""
     from tqdm import tqdm
 
     exp_dir = Path(exp_dir)
-    trials = _load_trials(exp_dir)
+    trials = _load_trials(exp_dir, tuple(include))
     if not trials:
         raise FileNotFoundError(f"{exp_dir} has no trials/*/config.json: is it an experiment folder?")
     out = exp_dir / "report"
@@ -400,6 +424,12 @@ def make_report(exp_dir: Path, steps: int = 1000) -> Path:
     failed = [t for t in trials if "error" in t]
     if failed:
         lines += ["## Failed trials", ""] + [f"- `{t['run'].name}`: {t['error']}" for t in failed] + [""]
+    included = [t for t in trials if t.get("included")]
+    if included:
+        lines += ["## Included runs (trained outside this folder)", "",
+                  "Their wall-clock was spent on their own machine state (see their folders' READMEs).", ""]
+        lines += [f"- {_label(t['variant'])} @ {t['variant'][1]:g} m/s, seed {t['config']['seed']}: "
+                  f"`{os.path.relpath(t['run'], out)}`" for t in included] + [""]
     lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
     keys = ("episode_length", "forward_speed", "cost_of_transport", "periodicity_z", "periodicity_xdot")
     lines += ["## Gait properties (mean ± std across seeds; std measures the seed-to-seed variance)", "",
