@@ -132,6 +132,7 @@ STOP_LENGTH = 1000
 
 
 def _load_trial(run: Path) -> dict:
+    """One run folder as the report reads it: config, variant, evaluations, episodes, eval.json, error."""
     config = json.loads((run / "config.json").read_text())
     trial = {"run": run, "config": config, "variant": tuple(config[k] for k in VARIANT_KEYS), "evals": eval_rows(run)}
     if (run / "metrics.csv").is_file():
