@@ -391,7 +391,7 @@ def make_report(exp_dir: Path, steps: int = 1000, include: tuple[Path, ...] = ()
     from tqdm import tqdm
 
     exp_dir = Path(exp_dir)
-    trials = _load_trials(exp_dir, tuple(include))
+    trials = _load_trials(exp_dir, include)
     if not trials:
         raise FileNotFoundError(f"{exp_dir} has no trials/*/config.json: is it an experiment folder?")
     out = exp_dir / "report"
