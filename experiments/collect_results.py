@@ -1,6 +1,7 @@
 """Copy a grid's results, light, into experiments/results/NAME/: what the report and evaluation need.
 
     python experiments/collect_results.py runs/experiments/bolt bolt_budget
+    python experiments/collect_results.py runs/more_seeds bolt_budget --add   # into the existing copy
 
 Kept: the grid's ``grid.json``, ``summary.json`` and ``report/`` (if made); per finished or failed
 trial ``config.json``, ``metrics.csv``, ``eval.csv``, ``eval.json``, ``trial.json``, ``error.txt``
@@ -12,6 +13,8 @@ buffer), TensorBoard events, Ray Tune's own folder. Unfinished trials (no ``eval
 from __future__ import annotations
 
 import argparse
+import filecmp
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -75,6 +78,26 @@ def _copy_best(run: Path, dest: Path) -> str:
     return "kept (half precision did not load)"
 
 
+def _finished(grid_dir: Path) -> tuple[list[Path], list[str]]:
+    """The grid's finished or failed trial folders, and the names of the unfinished ones."""
+    runs = sorted(p for p in (grid_dir / "trials").iterdir() if p.is_dir())
+    done = [r for r in runs if (r / "eval.json").is_file() or (r / "error.txt").is_file()]
+    return done, [r.name for r in runs if r not in done]
+
+
+def _copy_trial(run: Path, out: Path, best: dict) -> None:
+    out.mkdir(parents=True)
+    for name in TRIAL_FILES:
+        if (run / name).is_file():
+            shutil.copy2(run / name, out / name)
+    if (run / BEST).is_file():
+        best[run.name] = _copy_best(run, out)
+
+
+def _size(dest: Path) -> int:
+    return sum(p.stat().st_size for p in dest.rglob("*") if p.is_file())
+
+
 def collect(grid_dir: Path, dest: Path) -> dict:
     """Copy the grid in ``grid_dir`` into ``dest`` (which must not exist or be empty); returns
     {"trials": [names], "unfinished": [names], "best_policy": {name: what was done}, "bytes": size of dest}."""
@@ -82,41 +105,86 @@ def collect(grid_dir: Path, dest: Path) -> dict:
     if not (grid_dir / "trials").is_dir():
         raise FileNotFoundError(f"{grid_dir} has no trials/ folder: is it a grid's --out?")
     if dest.exists() and any(dest.iterdir()):
-        raise FileExistsError(f"{dest} already exists and is not empty")
-    trials, unfinished, best = [], [], {}
-    for run in sorted(p for p in (grid_dir / "trials").iterdir() if p.is_dir()):
-        if not ((run / "eval.json").is_file() or (run / "error.txt").is_file()):
-            unfinished.append(run.name)
-            continue
-        out = dest / "trials" / run.name
-        out.mkdir(parents=True)
-        for name in TRIAL_FILES:
-            if (run / name).is_file():
-                shutil.copy2(run / name, out / name)
-        if (run / BEST).is_file():
-            best[run.name] = _copy_best(run, out)
-        trials.append(run.name)
+        raise FileExistsError(f"{dest} already exists and is not empty (--add adds to an earlier copy)")
+    runs, unfinished = _finished(grid_dir)
+    best: dict[str, str] = {}
+    for run in runs:
+        _copy_trial(run, dest / "trials" / run.name, best)
     for name in GRID_FILES:
         if (grid_dir / name).is_file():
             shutil.copy2(grid_dir / name, dest / name)
     if (grid_dir / "report").is_dir():
         shutil.copytree(grid_dir / "report", dest / "report")
-    size = sum(p.stat().st_size for p in dest.rglob("*") if p.is_file())
-    return {"trials": trials, "unfinished": unfinished, "best_policy": best, "bytes": size}
+    return {"trials": [r.name for r in runs], "unfinished": unfinished, "best_policy": best, "bytes": _size(dest)}
+
+
+def _same_trial(a: Path, b: Path) -> bool:
+    """Whether two copies of a trial hold the same evaluation and final policy."""
+    return all((a / n).is_file() == (b / n).is_file() and (not (a / n).is_file() or filecmp.cmp(a / n, b / n, shallow=False))
+               for n in ("eval.json", "error.txt", "policy.pt"))
+
+
+def _read(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def add(grid_dir: Path, dest: Path) -> dict:
+    """Add the finished trials of ``grid_dir`` that ``dest`` (an earlier copy) lacks; returns what
+    ``collect`` returns, plus "skipped": [names already there, the same]. Raises FileExistsError,
+    copying nothing, when a trial already there differs, and ValueError when the grids' overrides differ."""
+    grid_dir, dest = Path(grid_dir), Path(dest)
+    if not (grid_dir / "trials").is_dir():
+        raise FileNotFoundError(f"{grid_dir} has no trials/ folder: is it a grid's --out?")
+    if not (dest / "trials").is_dir():
+        raise FileNotFoundError(f"{dest} has no trials/ folder: --add adds to an earlier copy")
+    runs, unfinished = _finished(grid_dir)
+    there = [r for r in runs if (dest / "trials" / r.name).exists()]
+    differ = [r.name for r in there if not _same_trial(r, dest / "trials" / r.name)]
+    if differ:
+        raise FileExistsError(f"{dest} already holds a different copy of {', '.join(differ)}: nothing added")
+    old_grid, new_grid = _read(dest / "grid.json"), _read(grid_dir / "grid.json")
+    mine, theirs = old_grid.get("overrides"), new_grid.get("overrides")
+    if mine is not None and theirs is not None and mine != theirs:
+        keys = sorted(k for k in {**mine, **theirs} if mine.get(k) != theirs.get(k))
+        raise ValueError(f"{grid_dir}'s overrides differ from {dest}'s in {', '.join(keys)}: not the same cell")
+    new = [r for r in runs if r not in there]
+    best: dict[str, str] = {}
+    for run in new:
+        _copy_trial(run, dest / "trials" / run.name, best)
+    commands = old_grid.get("commands", []) + [c for c in new_grid.get("commands", []) if c not in old_grid.get("commands", [])]
+    trials = old_grid.get("trials", []) + [t for t in new_grid.get("trials", []) if t not in old_grid.get("trials", [])]
+    grid = {**old_grid, **new_grid, "commands": commands, "trials": trials}
+    (dest / "grid.json").write_text(json.dumps(grid, indent=2) + "\n")
+    old, extra = _read(dest / "summary.json"), _read(grid_dir / "summary.json")
+    names = {r.name for r in new}
+    summary = {**old,
+               "completed": sorted(set(old.get("completed", [])) | (names & set(extra.get("completed", [])))),
+               "failed": dict(sorted({**old.get("failed", {}), **{k: v for k, v in extra.get("failed", {}).items()
+                                                                if k in names}}.items())),
+               "ended": dict(sorted({**old.get("ended", {}), **{k: v for k, v in extra.get("ended", {}).items()
+                                                              if k in names}}.items()))}
+    (dest / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return {"trials": [r.name for r in new], "skipped": [r.name for r in there], "unfinished": unfinished,
+            "best_policy": best, "bytes": _size(dest)}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("grid", type=Path, help="the grid's --out folder")
     ap.add_argument("name", help=f"the copy goes to {RESULTS}/NAME")
+    ap.add_argument("--add", action="store_true", help="add the trials NAME lacks to an earlier copy of the cell")
     args = ap.parse_args(argv)
     dest = RESULTS / args.name
     try:
-        done = collect(args.grid, dest)
-    except (FileNotFoundError, FileExistsError) as exc:
+        done = (add if args.add else collect)(args.grid, dest)
+    except (FileNotFoundError, FileExistsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"{len(done['trials'])} trials -> {dest} ({done['bytes'] / 1e6:.1f} MB)")
+    for name in done.get("skipped", []):
+        print(f"already there, the same: {name}")
+    if args.add and done["trials"]:
+        print(f"redo the report: symslip report {dest}")
     for name in done["unfinished"]:
         print(f"not collected (unfinished): {name}")
     for name, what in done["best_policy"].items():

@@ -162,7 +162,8 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
              eval_episodes: int = 3, max_failures: int = 1, command: str | None = None) -> dict:
     """Run all trials through Ray Tune; returns {"completed": [...], "failed": {name: error},
     "ended": {name: steps|budget|reached}, "wall_time_s": ...}. ``command`` (the command line) is
-    appended to OUT/grid.json's ``commands``. A bad override raises ValueError before Ray starts."""
+    appended to OUT/grid.json's ``commands``, and its trials to the ``trials`` listed there. A bad
+    override raises ValueError before Ray starts."""
     out = Path(out).resolve()
     specs = [{"trial": t, "overrides": overrides, "out": str(out), "eval_episodes": eval_episodes} for t in trials]
     for spec in specs:
@@ -171,9 +172,11 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
 
     out.mkdir(parents=True, exist_ok=True)
     record = out / "grid.json"
-    commands = json.loads(record.read_text()).get("commands", []) if record.is_file() else []
-    commands.append({"command": command, "cwd": os.getcwd(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-    _write_json(record, {"commands": commands, "trials": trials, "overrides": overrides})
+    old = json.loads(record.read_text()) if record.is_file() else {}
+    commands = old.get("commands", []) + [{"command": command, "cwd": os.getcwd(),
+                                           "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}]
+    listed = old.get("trials", []) + [t for t in trials if t not in old.get("trials", [])]
+    _write_json(record, {"commands": commands, "trials": listed, "overrides": overrides})
     started = time.time()
     with ray_session(address, cpus):
         tuner = tune.Tuner(

@@ -91,6 +91,35 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
     assert (light / "grid.json").is_file() and (light / "summary.json").is_file()
     with pytest.raises(FileExistsError, match="not empty"):
         collect.collect(tmp_path, light)
+    grid_record = json.loads((tmp_path / "grid.json").read_text())
+    assert grid_record["trials"] == trials  # the second command's trials were listed already: not twice
+
+    # --add: a copy made when one trial had finished takes the other one later; the same one is skipped.
+    early, cell = tmp_path / "early", tmp_path / "cell"
+    shutil.copytree(tmp_path / "trials" / names[0], early / "trials" / names[0])
+    first = {**grid_record, "commands": grid_record["commands"][:1], "trials": [t for t in trials
+                                                                                if grid.trial_name(**t) == names[0]]}
+    (early / "grid.json").write_text(json.dumps(first))
+    (early / "summary.json").write_text(json.dumps({"completed": [names[0]], "failed": {},
+                                                    "ended": {names[0]: "steps"}, "wall_time_s": 1.0}))
+    collect.collect(early, cell)
+    added = collect.add(tmp_path, cell)
+    assert added["trials"] == [names[1]] and added["skipped"] == [names[0]]
+    assert filecmp.cmp(tmp_path / "trials" / names[1] / "policy.pt", cell / "trials" / names[1] / "policy.pt",
+                       shallow=False)
+    merged, merged_summary = (json.loads((cell / n).read_text()) for n in ("grid.json", "summary.json"))
+    assert [c["command"] for c in merged["commands"]] == ["bolt.py --first", "bolt.py --second"]
+    assert sorted(merged["trials"], key=str) == sorted(trials, key=str)
+    assert merged_summary["completed"] == names and merged_summary["ended"] == {n: "steps" for n in names}
+    assert collect.add(tmp_path, cell)["trials"] == []  # adding again adds nothing
+    (cell / "trials" / names[0] / "eval.json").write_text("{}")
+    with pytest.raises(FileExistsError, match=f"different copy of {names[0]}"):
+        collect.add(tmp_path, cell)
+    (early / "grid.json").write_text(json.dumps({**first, "overrides": {**overrides, "total_steps": 600}}))
+    with pytest.raises(ValueError, match="overrides differ .* in total_steps"):
+        collect.add(early, light)
+    with pytest.raises(FileNotFoundError, match="earlier copy"):
+        collect.add(tmp_path, tmp_path / "nowhere")
 
     from symslip.analysis.report import make_report
 
