@@ -9,7 +9,8 @@ transport and forward speed.
 
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
 at a time, one per core: wall-clock figures then compare only within one invocation). Re-running the
-same command resumes unfinished runs and skips finished ones. Writes ``OUT/summary.json``,
+same command resumes unfinished runs and skips finished ones; SIGTERM or Ctrl-C stops the runs in
+training (each writes its checkpoint, as ``symslip train`` does when stopped) and starts no more. Writes ``OUT/summary.json``,
 ``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
 length against wall-clock); per run ``eval.json`` (fresh evaluation episodes), ``gait.mp4`` (the
 longest of them), ``grf.png`` (its vertical ground reaction forces against the SLIP's) and ``summary.json``.
@@ -21,8 +22,10 @@ import csv
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -30,6 +33,9 @@ import numpy as np
 
 THRESHOLDS = (100, 250, 500, 1000)
 SYMSLIP = str(Path(sys.executable).with_name("symslip"))
+_children: set[subprocess.Popen] = set()  # the training runs now going
+_lock = threading.Lock()
+_stopping = threading.Event()
 
 
 def parse_variant(text: str) -> tuple[str, str, dict]:
@@ -57,8 +63,33 @@ def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
     for key, value in sets.items():
         cmd += ["--set", f"{key}={json.dumps(value)}"]
     run.parent.mkdir(parents=True, exist_ok=True)
-    with open(run.with_suffix(".log"), "a") as log:
-        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
+    with open(run.with_suffix(".log"), "a") as log, _lock:
+        if _stopping.is_set():
+            return
+        child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _children.add(child)
+    try:
+        code = child.wait()
+    finally:
+        with _lock:
+            _children.discard(child)
+    if code and not _stopping.is_set():
+        raise subprocess.CalledProcessError(code, cmd)
+
+
+def stop_runs() -> None:
+    """SIGTERM to every run in training (each checkpoints and exits), wait for them; start no more."""
+    with _lock:
+        _stopping.set()
+        going = list(_children)
+    for child in going:
+        child.terminate()
+    for child in going:
+        child.wait()
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def eval_rows(run: Path) -> list[dict]:
@@ -229,9 +260,18 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(args.out / label / f"seed{seed}", preset, {**fields, "seed": seed})
             for label, preset, fields in variants for seed in range(args.first_seed, args.first_seed + args.seeds)]
     if not args.summarise_only:
-        with ThreadPoolExecutor(args.jobs) as pool:
+        signal.signal(signal.SIGTERM, _interrupt)
+        pool = ThreadPoolExecutor(args.jobs)
+        try:
             for future in [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]:
                 future.result()
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            stop_runs()
+            print(f"time_to_run: interrupted; the same command resumes the runs in {args.out}", file=sys.stderr)
+            return 130
+        finally:
+            pool.shutdown()
     summary = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "budget_s": args.budget_s,
                "jobs": args.jobs, "command": " ".join(sys.argv), "variants": {}}
     for (label, _, _), group in zip(variants, np.array_split(np.arange(len(jobs)), len(variants))):

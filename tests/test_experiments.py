@@ -422,6 +422,46 @@ def load_time_to_run():
     return mod
 
 
+FAKE_TRAIN = """import os, signal, sys, time
+from pathlib import Path
+log = Path(os.environ["FAKE_TRAIN_LOG"])
+def stop(signum, frame):
+    with log.open("a") as f:
+        f.write(f"stopped {os.getpid()}\\n")
+    sys.exit(0)
+signal.signal(signal.SIGTERM, stop)
+with log.open("a") as f:
+    f.write(f"started {os.getpid()}\\n")
+time.sleep(120)
+"""
+
+
+def test_time_to_run_stopped_with_sigterm_stops_its_runs(tmp_path):
+    """Killing the instrument stops the training run it started (which checkpoints on SIGTERM) and
+    starts no other: no orphan trains on."""
+    fake, log = tmp_path / "symslip", tmp_path / "fake.log"
+    fake.write_text(f"#!{sys.executable}\n" + FAKE_TRAIN)
+    fake.chmod(0o755)
+    driver = (f"import importlib.util, sys\nspec = importlib.util.spec_from_file_location('ttr', {str(ROOT / 'experiments' / 'time_to_run.py')!r})\n"
+              "ttr = importlib.util.module_from_spec(spec); spec.loader.exec_module(ttr)\n"
+              f"ttr.SYMSLIP = {str(fake)!r}\n"
+              f"sys.exit(ttr.main(['--seeds', '2', '--jobs', '1', '--variant', 'd=default', '--out', {str(tmp_path / 'out')!r}]))\n")
+    proc = subprocess.Popen([sys.executable, "-c", driver], env={**os.environ, "FAKE_TRAIN_LOG": str(log)},
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (log.is_file() and "started" in log.read_text()):
+        assert proc.poll() is None and time.time() < deadline, "the fake training run never started"
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted; the same command resumes" in err
+    lines = log.read_text().split()
+    pid = int(lines[1])
+    assert lines == ["started", str(pid), "stopped", str(pid)]  # the second seed never started
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+
+
 def test_time_to_run_reads_first_crossings_and_variants(tmp_path):
     ttr = load_time_to_run()
     assert ttr.parse_variant("eq=default,symmetry=equivariant,n_envs=4") == \
