@@ -10,7 +10,7 @@ transport and forward speed.
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
 at a time, one per core: wall-clock figures then compare only within one invocation). Re-running the
 same command resumes unfinished runs and skips finished ones; SIGTERM or Ctrl-C stops the runs in
-training (each writes its checkpoint, as ``symslip train`` does when stopped) and starts no more. Writes ``OUT/summary.json``,
+training (SIGTERM to each; rerun, it resumes from its last periodic checkpoint) and starts no more. Writes ``OUT/summary.json``,
 ``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
 length against wall-clock); per run ``eval.json`` (fresh evaluation episodes), ``gait.mp4`` (the
 longest of them), ``grf.png`` (its vertical ground reaction forces against the SLIP's) and ``summary.json``.
@@ -78,7 +78,7 @@ def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
 
 
 def stop_runs() -> None:
-    """SIGTERM to every run in training (each checkpoints and exits), wait for them; start no more."""
+    """SIGTERM to every run in training, wait for them to end; start no more."""
     with _lock:
         _stopping.set()
         going = list(_children)

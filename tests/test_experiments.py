@@ -437,8 +437,8 @@ time.sleep(120)
 
 
 def test_time_to_run_stopped_with_sigterm_stops_its_runs(tmp_path):
-    """Killing the instrument stops the training run it started (which checkpoints on SIGTERM) and
-    starts no other: no orphan trains on."""
+    """Killing the instrument stops the training run it started (SIGTERM) and starts no other: no
+    orphan trains on."""
     fake, log = tmp_path / "symslip", tmp_path / "fake.log"
     fake.write_text(f"#!{sys.executable}\n" + FAKE_TRAIN)
     fake.chmod(0o755)
