@@ -387,14 +387,14 @@ class LocomotionEnv(gym.Env):
         e_y = 0.0
         if lateral:
             com_y = float(pin.centerOfMass(model, data, q)[1])
-            e_y = float(np.mean([data.oMf[self._feet[f]].translation[1] for f in feet])) - com_y
+            e_y = sum(float(data.oMf[self._feet[f]].translation[1]) for f in feet) / len(feet) - com_y
         k = []
         for f in feet:
             foot = data.oMf[self._feet[f]].translation
             hip = data.oMi[self._leg_tops[f]].translation
             e = np.array([foot[0] - hip[0] - dx, foot[2] - height, e_y])
-            k.append(np.exp(-float(e @ e) / sigma**2))
-        return float(np.mean(k))
+            k.append(float(np.exp(-float(e @ e) / sigma**2)))
+        return sum(k) / len(k)  # the mean in np.mean's order (a plain sum below 8 terms)
 
     def leg_tracking(self, q: np.ndarray, step: int) -> float:
         """``leg_reward``'s kernel (:meth:`_tracking`) for the feet of the set carrying ``step``'s SLIP

@@ -18,7 +18,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
@@ -213,6 +213,19 @@ class Simulation:
         info = c.getDynamicsInfo(self.body, -1)
         self._inertial = (tuple(info[3]), tuple(info[4]))  # base inertial frame in the base-link frame
         self._inertial_inv = c.invertTransform(*self._inertial)
+        # The per-step calls, bound once: BulletClient's __getattr__ builds a partial on every call
+        # (~3.5 µs each, ~25 calls a control step).
+        cid, body, joints = c._client, self.body, self.joints
+        self._joint_states = partial(pybullet.getJointStates, body, joints, physicsClientId=cid)
+        self._set_torques = partial(pybullet.setJointMotorControlArray, body, joints, pybullet.TORQUE_CONTROL,
+                                    physicsClientId=cid)
+        self._step_simulation = partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._base_pose = partial(pybullet.getBasePositionAndOrientation, body, physicsClientId=cid)
+        self._base_velocity = partial(pybullet.getBaseVelocity, body, physicsClientId=cid)
+        self._to_origin = partial(pybullet.multiplyTransforms, positionB=self._inertial_inv[0],
+                                  orientationB=self._inertial_inv[1], physicsClientId=cid)
+        self._matrix = partial(pybullet.getMatrixFromQuaternion, physicsClientId=cid)
+        self._contact_points = partial(pybullet.getContactPoints, body, self.plane, physicsClientId=cid)
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Set the full state from pinocchio (q, v): free-flyer with local base twist.
@@ -236,39 +249,38 @@ class Simulation:
 
     def get_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio (q, v) of the current PyBullet state."""
-        c = self.client
-        com_pos, com_orn = c.getBasePositionAndOrientation(self.body)
-        lin, omega = c.getBaseVelocity(self.body)
-        origin, orn = c.multiplyTransforms(com_pos, com_orn, *self._inertial_inv)
-        R = np.asarray(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        origin = np.asarray(origin)
-        lin_origin = np.asarray(lin) - np.cross(omega, np.asarray(com_pos) - origin)
-        js = c.getJointStates(self.body, self.joints)
-        q = np.concatenate([origin, orn, [s[0] for s in js]])
-        v = np.concatenate([R.T @ lin_origin, R.T @ np.asarray(omega), [s[1] for s in js]])
+        com_pos, com_orn = self._base_pose()
+        lin, w = self._base_velocity()
+        origin, orn = self._to_origin(positionA=com_pos, orientationA=com_orn)
+        R = np.asarray(self._matrix(orn)).reshape(3, 3)
+        d = [a - b for a, b in zip(com_pos, origin)]
+        # v_origin = v_com − ω × (p_com − p_origin), the cross product written out (np.cross's own order)
+        lin_origin = np.array([lin[0] - (w[1] * d[2] - w[2] * d[1]), lin[1] - (w[2] * d[0] - w[0] * d[2]),
+                               lin[2] - (w[0] * d[1] - w[1] * d[0])])
+        js = self._joint_states()
+        q = np.array([*origin, *orn, *(s[0] for s in js)])
+        v = np.concatenate([R.T @ lin_origin, R.T @ np.asarray(w), [s[1] for s in js]])
         return q, v
 
     def step(self, torque: np.ndarray, substeps: int) -> None:
-        c = self.client
+        forces = torque.tolist()
         for _ in range(substeps):
-            c.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL, forces=torque.tolist())
-            c.stepSimulation()
+            self._set_torques(forces=forces)
+            self._step_simulation()
 
     def step_pd(self, target: np.ndarray, kp: np.ndarray, kd: np.ndarray, tau_max: np.ndarray,
                 substeps: int) -> np.ndarray:
         """Joint PD tracking of ``target`` evaluated at the physics rate: before every substep
-        τ = clip(kp (q* − q) − kd q̇, ±τ_max) is applied as a torque. Returns the mean applied τ."""
-        c = self.client
-        total = np.zeros(len(self.joints))
+        τ = clip(kp (q* − q) − kd q̇, ±τ_max) is applied as a torque. Returns the mean applied τ.
+        (Per joint in Python floats: for 6–8 joints faster than numpy, and the same IEEE operations.)"""
+        gains = list(zip(target.tolist(), kp.tolist(), kd.tolist(), tau_max.tolist()))
+        total = [0.0] * len(gains)
         for _ in range(substeps):
-            js = c.getJointStates(self.body, self.joints)
-            q = np.fromiter((s[0] for s in js), float, len(js))
-            qd = np.fromiter((s[1] for s in js), float, len(js))
-            tau = np.clip(kp * (target - q) - kd * qd, -tau_max, tau_max)
-            c.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL, forces=tau.tolist())
-            c.stepSimulation()
-            total += tau
-        return total / substeps
+            tau = [min(max(p * (t - s[0]) - d * s[1], -m), m) for (t, p, d, m), s in zip(gains, self._joint_states())]
+            self._set_torques(forces=tau)
+            self._step_simulation()
+            total = [a + b for a, b in zip(total, tau)]
+        return np.array(total) / substeps
 
     def foot_clearance(self, q: np.ndarray) -> float:
         """Lowest foot-sphere height above the ground at configuration ``q`` (pinocchio FK)."""
@@ -286,7 +298,7 @@ class Simulation:
         over its contact points, at the last physics substep)."""
         touching, force = np.zeros(len(self.feet)), np.zeros(len(self.feet))
         index = {f: i for i, f in enumerate(self.feet)}
-        for p in self.client.getContactPoints(self.body, self.plane):
+        for p in self._contact_points():
             i = index.get(p[3])
             if i is not None:
                 touching[i] = 1.0
