@@ -87,7 +87,9 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
         else:
             assert collect.same_weights(best, final)
     full = sum(p.stat().st_size for p in (tmp_path / "trials").rglob("*") if p.is_file())
-    assert done["bytes"] < full / 20  # the checkpoints (with their replay buffers) dominate a trial folder
+    checkpoints = sum(p.stat().st_size for p in (tmp_path / "trials").glob("*/checkpoints/*") if p.is_file())
+    assert checkpoints > 0 and done["bytes"] <= full - checkpoints
+    assert done["bytes"] == sum(p.stat().st_size for p in light.rglob("*") if p.is_file())
     assert (light / "grid.json").is_file() and (light / "summary.json").is_file()
     with pytest.raises(FileExistsError, match="not empty"):
         collect.collect(tmp_path, light)

@@ -1067,3 +1067,38 @@ def test_task_settings_reach_the_envs_in_and_out_of_workers():
         ends = [flight.step(np.zeros(6))[2] for _ in range(20)]
         assert any(ends) == on
     flight.close()
+
+
+def test_replay_state_holds_only_its_filled_rows_and_restores_exactly():
+    """A checkpoint's buffer grows with the transitions in it, not with the capacity (a saved slice
+    would carry its whole storage), and the restored buffer samples what the original would."""
+    import io
+
+    from symslip.sac.buffer import Replay
+
+    rng = np.random.default_rng(0)
+
+    def filled(n: int) -> Replay:
+        r = Replay(100_000, 32, seed=3)
+        r.add_batch(rng.normal(size=(n, 30)), rng.normal(size=(n, 6)), rng.normal(size=n), rng.normal(size=(n, 30)),
+                    rng.integers(0, 2, n))
+        return r
+
+    sizes = {}
+    for n in (100, 1000):
+        f = io.BytesIO()
+        torch.save(filled(n).state_dict(), f)
+        sizes[n] = f.tell()
+    per_row = (30 + 6 + 1 + 30 + 1) * 4
+    assert sizes[1000] - sizes[100] == pytest.approx(900 * per_row, rel=0.01)
+    assert sizes[100] < 100 * per_row + 50_000  # not the 100 000-row capacity (27 MB)
+    original = filled(500)
+    copy = Replay(100_000, 32, seed=99)
+    f = io.BytesIO()
+    torch.save(original.state_dict(), f)
+    f.seek(0)
+    copy.load_state_dict(torch.load(f, weights_only=False))
+    assert len(copy) == 500
+    for _ in range(3):
+        a, b = original.sample(), copy.sample()
+        assert all(torch.equal(a[k], b[k]) for k in a.keys())

@@ -45,7 +45,8 @@ class Replay:
 
     def state_dict(self) -> dict:
         n = len(self.rb)
-        data = self.rb.storage[:n].to_dict() if n else None
+        # clone: a slice is a view, and torch.save writes a view's whole storage (all `capacity` rows)
+        data = self.rb.storage[:n].clone().to_dict() if n else None
         return {"data": data, "writer": self.rb.writer.state_dict(), "generator": self.generator.get_state()}
 
     def load_state_dict(self, state: dict) -> None:
