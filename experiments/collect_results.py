@@ -21,6 +21,10 @@ from pathlib import Path
 
 import torch
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from grid import _merged, _write_json  # noqa: E402
+
 TRIAL_FILES = ("config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "error.txt", "policy.pt")
 GRID_FILES = ("grid.json", "summary.json")
 BEST = "best_policy.pt"
@@ -119,9 +123,12 @@ def collect(grid_dir: Path, dest: Path) -> dict:
 
 
 def _same_trial(a: Path, b: Path) -> bool:
-    """Whether two copies of a trial hold the same evaluation and final policy."""
-    return all((a / n).is_file() == (b / n).is_file() and (not (a / n).is_file() or filecmp.cmp(a / n, b / n, shallow=False))
-               for n in ("eval.json", "error.txt", "policy.pt"))
+    """Whether two copies of a trial hold the same evaluation and final policy (or the same error)."""
+    for name in ("eval.json", "error.txt", "policy.pt"):
+        x, y = a / name, b / name
+        if x.is_file() != y.is_file() or (x.is_file() and not filecmp.cmp(x, y, shallow=False)):
+            return False
+    return True
 
 
 def _read(path: Path) -> dict:
@@ -153,17 +160,14 @@ def add(grid_dir: Path, dest: Path) -> dict:
         _copy_trial(run, dest / "trials" / run.name, best)
     commands = old_grid.get("commands", []) + [c for c in new_grid.get("commands", []) if c not in old_grid.get("commands", [])]
     trials = old_grid.get("trials", []) + [t for t in new_grid.get("trials", []) if t not in old_grid.get("trials", [])]
-    grid = {**old_grid, **new_grid, "commands": commands, "trials": trials}
-    (dest / "grid.json").write_text(json.dumps(grid, indent=2) + "\n")
+    _write_json(dest / "grid.json", {**old_grid, **new_grid, "commands": commands, "trials": trials})
     old, extra = _read(dest / "summary.json"), _read(grid_dir / "summary.json")
     names = {r.name for r in new}
-    summary = {**old,
-               "completed": sorted(set(old.get("completed", [])) | (names & set(extra.get("completed", [])))),
-               "failed": dict(sorted({**old.get("failed", {}), **{k: v for k, v in extra.get("failed", {}).items()
-                                                                if k in names}}.items())),
-               "ended": dict(sorted({**old.get("ended", {}), **{k: v for k, v in extra.get("ended", {}).items()
-                                                              if k in names}}.items()))}
-    (dest / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    added = {"completed": [n for n in extra.get("completed", []) if n in names],
+             "failed": {k: v for k, v in extra.get("failed", {}).items() if k in names},
+             "ended": {k: v for k, v in extra.get("ended", {}).items() if k in names},
+             "wall_time_s": old.get("wall_time_s", extra.get("wall_time_s"))}
+    _write_json(dest / "summary.json", _merged(dest / "summary.json", added))
     return {"trials": [r.name for r in new], "skipped": [r.name for r in there], "unfinished": unfinished,
             "best_policy": best, "bytes": _size(dest)}
 
