@@ -4,8 +4,8 @@
     python experiments/collect_results.py runs/more_seeds bolt_budget --add   # into the existing copy
 
 Kept: the grid's ``grid.json``, ``summary.json`` and ``report/`` (if made); per finished or failed
-trial ``config.json``, ``metrics.csv``, ``eval.csv``, ``eval.json``, ``trial.json``, ``error.txt``
-and ``policy.pt``, plus ``best_policy.pt`` where its weights differ from ``policy.pt``'s (at half
+trial ``config.json``, ``metrics.csv``, ``eval.csv``, ``eval.json``, ``trial.json``, ``error.txt``,
+``provenance.json`` and ``policy.pt``, plus ``best_policy.pt`` where its weights differ from ``policy.pt``'s (at half
 precision where that copy loads, else as is). Left out: checkpoints (each holds the whole replay
 buffer), TensorBoard events, Ray Tune's own folder. Unfinished trials (no ``eval.json``, no
 ``error.txt``) are not collected.
@@ -25,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grid import _merged, _write_json  # noqa: E402
 
-TRIAL_FILES = ("config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "error.txt", "policy.pt")
+TRIAL_FILES = ("config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "error.txt", "policy.pt",
+               "provenance.json")
 GRID_FILES = ("grid.json", "summary.json")
 BEST = "best_policy.pt"
 RESULTS = Path(__file__).resolve().parent / "results"

@@ -205,6 +205,21 @@ def spread(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def machines(summary: dict) -> str:
+    """Which machines trained the seeds (RUN/provenance.json: CPU, torch's kernel set, cores): a seed's
+    numbers repeat bit for bit only on the same kind of CPU."""
+    from symslip.sac.provenance import read
+
+    seen: dict[str, list[str]] = {}
+    for label, seeds in summary["variants"].items():
+        for seed, s in seeds.items():
+            kinds = list(dict.fromkeys(  # in the order the run was started and resumed
+                f"{e['cpu']} ({e['cpu_capability']}, {e['cores']} cores, torch {e['packages']['torch']})"
+                for e in read(Path(s["run"])))) or ["not recorded (trained before provenance.json)"]
+            seen.setdefault(" then ".join(kinds), []).append(f"{label} {seed}")
+    return "Machines: " + "; ".join(f"{kind}: {', '.join(runs)}" for kind, runs in seen.items()) + "."
+
+
 def plot(summary: dict, out: Path) -> Path:
     import matplotlib
 
@@ -283,7 +298,8 @@ def main(argv: list[str] | None = None) -> int:
     md = table(summary) + "\n\nGait of the final policies across seeds (one deterministic 1 000-step rollout each; " \
         "—: not measurable, the episode is shorter than one SLIP period + 20 steps, or for the gait class and " \
         "alternation than 300 steps; gait classes, alternation, double support and the peak GRF ratio (per-leg peak " \
-        "vertical force against the SLIP reference's) as defined in symslip/analysis/gait.py):\n\n" + spread(summary)
+        "vertical force against the SLIP reference's) as defined in symslip/analysis/gait.py):\n\n" + spread(summary) \
+        + "\n\n" + machines(summary)
     (args.out / "summary.md").write_text(md + "\n")
     plot(summary, args.out / "time_to_run.png")
     print(md)

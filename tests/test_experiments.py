@@ -508,6 +508,27 @@ def test_time_to_run_table_says_how_final_episodes_ended():
     assert "| 109 | 108 | — | 1.06 |" in rows[3]
 
 
+def test_time_to_run_names_the_machines_that_trained_each_seed(tmp_path):
+    from symslip.sac import provenance
+
+    ttr = load_time_to_run()
+    here = provenance.provenance(0, 2)
+    other = {**here, "cpu": "Other CPU", "cpu_capability": "AVX512", "step": 20_000}
+    runs = {name: tmp_path / name for name in ("a", "b", "c")}
+    for run in runs.values():
+        run.mkdir()
+    provenance.record(runs["a"], here)
+    provenance.record(runs["b"], here)
+    provenance.record(runs["b"], other)  # resumed on another machine
+    summary = {"variants": {"default": {"0": {"run": str(runs["a"])}, "1": {"run": str(runs["b"])}},
+                            "none": {"0": {"run": str(runs["c"])}}}}
+    line = ttr.machines(summary)
+    kind = f"{here['cpu']} ({here['cpu_capability']}, {here['cores']} cores, torch {torch.__version__})"
+    assert f"{kind}: default 0;" in line
+    assert f"{kind} then Other CPU (AVX512, {here['cores']} cores, torch {torch.__version__}): default 1;" in line
+    assert line.endswith("not recorded (trained before provenance.json): none 0.")
+
+
 def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):
     spec = importlib.util.spec_from_file_location("gait_spread", ROOT / "experiments" / "gait_spread.py")
     gs = importlib.util.module_from_spec(spec)

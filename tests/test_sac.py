@@ -19,6 +19,7 @@ from symslip.nets import EquivariantActor, MLPActor
 from symslip.sac import (EVAL_SEED, Augment, CheckpointError, SACAgent, SACConfig, SymmetryLoss, Trainer,
                          TrainingDiverged, episode_seed, latest_checkpoint, load_checkpoint, make_networks,
                          parse_symmetry, sac_update, simultaneous_sac_update, symmetry_error, train)
+from symslip.sac import provenance
 from symslip.sac.update import TwoThreads, tanh_normal_sample
 
 torch.set_num_threads(1)
@@ -489,8 +490,11 @@ def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
             raise KeyboardInterrupt
     with pytest.raises(KeyboardInterrupt):
         train(config(), tmp_path / "killed", env_fn=env_fn, progress=False, callback=kill)
-    assert kill_at - 200 <= load_checkpoint(latest_checkpoint(tmp_path / "killed"))["step"] < kill_at
+    cut = load_checkpoint(latest_checkpoint(tmp_path / "killed"))["step"]
+    assert kill_at - 200 <= cut < kill_at
     resumed = train(config(), tmp_path / "killed", resume=True, env_fn=env_fn, progress=False)
+    # provenance.json: the start, and the resume at the checkpoint's step
+    assert [[e["step"] for e in provenance.read(tmp_path / run)] for run in ("straight", "killed")] == [[0], [0, cut]]
     a, b = straight.agent.state_dict(), resumed.agent.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert (tmp_path / "straight" / "metrics.csv").read_text() == (tmp_path / "killed" / "metrics.csv").read_text()
@@ -507,6 +511,22 @@ def check_resume_after_kill_is_bit_identical(tmp_path, config, env_fn, kill_at):
         assert best[0]["eval"]["length"] == float(top["length"]) and best[0]["step"] == int(top["step"])
         assert best[0]["step"] == best[1]["step"]
         assert all(torch.equal(best[0]["actor"][k], best[1]["actor"][k]) for k in best[0]["actor"])
+
+
+def test_provenance_names_the_machine_and_software_and_appends_each_start(tmp_path, monkeypatch):
+    monkeypatch.setenv("MKL_CBWR", "COMPATIBLE")
+    entry = provenance.provenance(step=120, threads=2)
+    assert entry["step"] == 120 and entry["threads"] == 2 and entry["device"] == "cpu"
+    assert entry["cpu_capability"] == torch.backends.cpu.get_cpu_capability() and entry["cpu"]
+    assert entry["packages"]["torch"] == torch.__version__ and entry["packages"]["numpy"] == np.__version__
+    assert entry["env"]["MKL_CBWR"] == "COMPATIBLE" and set(entry["env"]) <= set(provenance.NUMERIC_ENV)
+    git = entry["symslip"]["git"]  # this checkout's commit (tests run from one)
+    assert git is None or (len(git["commit"]) == 40 and isinstance(git["dirty"], bool))
+    assert provenance.git_commit(tmp_path) is None  # not a checkout
+    assert provenance.read(tmp_path) == []
+    provenance.record(tmp_path, entry)
+    assert provenance.record(tmp_path, {**entry, "step": 300}) == provenance.read(tmp_path)
+    assert [e["step"] for e in provenance.read(tmp_path)] == [120, 300]
 
 
 def test_resume_after_kill_is_bit_identical(tmp_path):

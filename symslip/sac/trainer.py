@@ -11,6 +11,8 @@ Run folder::
     checkpoints/     the latest checkpoint and a ``latest`` pointer (atomic); a finished run
                      (steps, budget or ``stop_eval_length`` reached) saves one where it stopped,
                      so resuming it with more steps continues from there
+    provenance.json  per start and resume: its env step, threads, CPU, packages, git commit
+                     (:mod:`symslip.sac.provenance`: runs are bit-exact on one CPU type, not across)
     policy.pt        the final actor, also exported to a plain MLPActor (``plain_actor``); for a
                      stopped run, :func:`policy_from_checkpoint` writes it from the latest checkpoint
 
@@ -49,6 +51,7 @@ from symslip.sac.checkpoint import (CheckpointError, check_compatible, latest_ch
 from symslip.sac.collector import Collector, episode_seed
 from symslip.sac.config import SACConfig
 from symslip.sac.nstep import NStepReturns
+from symslip.sac.provenance import provenance, record
 from symslip.sac.symmetry import Augment, SymmetryLoss, make_networks
 from symslip.sac.update import UPDATES, SACAgent, TwoThreads
 from symslip.sac.workers import EnvWorkers
@@ -360,6 +363,7 @@ class Trainer:
         learning_starts = max(cfg.warmup_steps, cfg.batch_size)
         n = len(collector)
         threads, learner = torch.get_num_threads(), learner_threads(cfg)
+        record(self.run_dir, provenance(self.step, learner, self.device.type))
         if cfg.update == "simultaneous" and learner >= 2 and self.device.type == "cpu":
             self.two_threads = TwoThreads(agent)  # the critic and actor steps on a thread each,
             learner //= 2                         # each with half the cores for its kernels

@@ -1,0 +1,90 @@
+"""Where a run's numbers came from: ``RUN/provenance.json`` lists the machine and software of every
+start and resume of the run.
+
+A run is bit-exact on one machine (killed and resumed, on 1 or 2 threads), not across machines:
+torch and MKL pick their kernels by the CPU's instruction set, and the kernels round differently
+(Bolt's first evaluation return moves in its 8th digit with ``MKL_CBWR=COMPATIBLE`` or
+``ATEN_CPU_CAPABILITY=default``), after which the same seed is another draw of the run. So two runs
+of one seed and commit compare bit for bit only where their entries agree on ``cpu``,
+``cpu_capability``, the packages and the numeric environment variables.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import time
+from importlib import metadata
+from pathlib import Path
+
+import torch
+
+from symslip.sac.checkpoint import atomic_write
+
+FILE = "provenance.json"
+PACKAGES = ("torch", "numpy", "scipy", "pybullet", "pin", "escnn", "gymnasium", "torchrl", "tensordict",
+            "pink-noise-rl", "example-robot-data")
+NUMERIC_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS",
+               "ATEN_CPU_CAPABILITY", "CUBLAS_WORKSPACE_CONFIG")
+"""Environment variables that change which kernels run, hence the numbers."""
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what :mod:`platform` says)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def git_commit(path: Path | None = None) -> dict | None:
+    """{"commit", "dirty"} of the git checkout holding ``path`` (default: this package), or None
+    where it is not in one or git is missing; "dirty": tracked files differ from the commit."""
+    where = str(path or Path(__file__).resolve().parents[2])
+    try:
+        run = lambda *args: subprocess.run(["git", "-C", where, *args], capture_output=True,  # noqa: E731
+                                           text=True, timeout=10, check=True).stdout.strip()
+        return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "-uno"))}
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _version(name: str) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def provenance(step: int, threads: int, device: str = "cpu") -> dict:
+    """One start of a run: its env step, the learner's threads and device, the machine and the software."""
+    entry = {
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "step": int(step), "threads": int(threads),
+        "device": device, "host": platform.node(), "cpu": cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "python": platform.python_version(), "platform": platform.platform(),
+        "symslip": {"version": _version("symslip"), "git": git_commit()},
+        "packages": {name: _version(name) for name in PACKAGES},
+        "env": {name: os.environ[name] for name in NUMERIC_ENV if name in os.environ},
+    }
+    if device.startswith("cuda") and torch.cuda.is_available():
+        entry["gpu"] = torch.cuda.get_device_name()
+    return entry
+
+
+def record(run_dir: Path, entry: dict) -> list[dict]:
+    """Append ``entry`` to RUN/provenance.json (written atomically); returns every entry."""
+    entries = read(run_dir) + [entry]
+    atomic_write(Path(run_dir) / FILE, lambda f: f.write((json.dumps(entries, indent=1) + "\n").encode()))
+    return entries
+
+
+def read(run_dir: Path) -> list[dict]:
+    """The entries of RUN/provenance.json ([] for a run from before it existed)."""
+    path = Path(run_dir) / FILE
+    return json.loads(path.read_text()) if path.is_file() else []
