@@ -20,6 +20,7 @@ from symslip.slip import (
     force_profile,
     periodic_gait,
 )
+from symslip.slip import feasibility
 from symslip.slip.feasibility import MIN_FLIGHT
 
 
@@ -127,6 +128,36 @@ def test_mean_stance_force_carries_the_weight_through_the_period(bolt, speed):
 @pytest.fixture(scope="module")
 def bolt_feasible(bolt):
     return feasible_gait(params_of(bolt), 1.05, leg_capacity(bolt))
+
+
+def test_feasible_reference_params_are_kept_on_disk_bit_for_bit(bolt, solo, bolt_feasible, tmp_path, monkeypatch):
+    monkeypatch.setenv(feasibility.CACHE_DIR_ENV, str(tmp_path))
+    cap = leg_capacity(bolt)
+    args = (bolt.mass, bolt.r0, bolt.n_stance_legs, 1.05, cap)
+    found = (bolt_feasible.k_rel, bolt_feasible.apex_height)
+    assert feasible_reference_params(*args) == found  # searched (the fixture's, cached in this process)
+    files = list(tmp_path.glob("feasible-*.json"))
+    assert len(files) == 1 and json.loads(files[0].read_text())["k_rel"] == found[0]
+
+    def no_search(*a, **k):
+        raise AssertionError("searched again")
+    monkeypatch.setattr(feasibility, "feasible_gait", no_search)
+    assert feasible_reference_params(*args) == found  # read back: the same two floats, no search
+    with pytest.raises(AssertionError, match="searched again"):  # another input is another key
+        feasible_reference_params(*args[:3], 1.06, cap)
+    files[0].write_text("{not json")
+    monkeypatch.setattr(feasibility, "feasible_gait", feasible_gait)
+    assert feasible_reference_params(*args) == found  # unreadable: searched and rewritten
+    assert json.loads(files[0].read_text())["apex_height"] == found[1]
+    path = feasibility._cache_path(params_of(bolt), 1.05, cap, {})
+    assert path == files[0]
+    monkeypatch.setattr(feasibility, "_source_digest", lambda: "edited")
+    assert feasibility._cache_path(params_of(bolt), 1.05, cap, {}) != path  # edited code: a new key
+    assert feasibility._cache_path(params_of(bolt), 1.05, lambda r: r, {}) is None  # no digest(): not kept
+    monkeypatch.setenv(feasibility.CACHE_DIR_ENV, "")
+    assert feasibility._cache_path(params_of(bolt), 1.05, cap, {}) is None  # switched off
+    assert len({c.digest() for c in (cap, leg_capacity(bolt, angle=0.2), leg_capacity(solo))}) == 3
+    assert cap.digest() == leg_capacity(bolt, lengths=cap.lengths).digest()  # recomputed: the same content
 
 
 def test_feasible_member_beats_the_paper_and_is_a_running_gait(bolt, bolt_feasible):

@@ -18,6 +18,7 @@ straightens and falls as it bends; a hip abduction joint adds a lateral-offset l
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -60,6 +61,13 @@ class LegCapacity:
                 f"asked for {float(np.nanmin(length)):.4g}…{float(np.nanmax(length)):.4g} m"
             )
         return np.interp(length, self.lengths, self.axial)
+
+    def digest(self) -> str:
+        """A hash of what this capacity returns (robot, angle, swept lengths and axial forces)."""
+        h = hashlib.sha256(f"{self.robot}:{self.angle!r}".encode())
+        for a in (self.lengths, self.axial):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.hexdigest()
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,14 @@ lengths where the capacity itself falls, or the flight phase vanishes.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -39,7 +43,13 @@ __all__ = [
 ]
 
 Capacity = Callable[[np.ndarray], np.ndarray]
-"""Largest force one leg pushes along itself [N] at hip-to-foot lengths [m] (vectorised)."""
+"""Largest force one leg pushes along itself [N] at hip-to-foot lengths [m] (vectorised). One with a
+``digest()`` method (a hash of what it returns, e.g. symslip.robots.capacity.LegCapacity) lets
+:func:`feasible_reference_params` keep its result on disk."""
+
+CACHE_DIR_ENV = "SYMSLIP_CACHE_DIR"
+"""Folder of :func:`feasible_reference_params`' disk cache (default ``$XDG_CACHE_HOME/symslip`` or
+``~/.cache/symslip``); set it empty to switch the cache off."""
 
 MIN_FLIGHT = 0.015  # s
 K_REL_RANGE = (5.0, 30.0)
@@ -276,7 +286,50 @@ def feasible_reference_params(
     """(k_rel, apex_height) of :func:`feasible_gait` for SLIP parameters given as plain numbers.
 
     Build the reference with ``reference(SlipParams(mass, r0, n_stance_legs, k_rel), speed, dt,
-    apex_height=apex_height)``. ``options``: min_flight, k_rel_range, apex_range.
+    apex_height=apex_height)``. ``options``: min_flight, k_rel_range, apex_range. The search takes
+    ~10 s; where ``capacity`` has a ``digest()``, its result is kept in the disk cache
+    (``SYMSLIP_CACHE_DIR``), keyed by every input and the source of this package, so a later process
+    reads the same two floats back.
     """
-    found = feasible_gait(SlipParams(mass=mass, r0=r0, n_stance_legs=n_stance_legs), speed, capacity, **options)
+    params = SlipParams(mass=mass, r0=r0, n_stance_legs=n_stance_legs)
+    path = _cache_path(params, speed, capacity, options)
+    if path is not None:
+        try:
+            cached = json.loads(path.read_text())
+            return float(cached["k_rel"]), float(cached["apex_height"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # absent or unreadable: search, then (re)write it
+    found = feasible_gait(params, speed, capacity, **options)
+    if path is not None:
+        entry = {"k_rel": found.k_rel, "apex_height": found.apex_height, "worst_ratio": found.worst_ratio,
+                 "speed": speed, "params": [params.mass, params.r0, params.n_stance_legs, params.g]}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(entry) + "\n")
+            os.replace(tmp, path)  # atomic: concurrent processes write the same bytes
+        except OSError:
+            pass  # a read-only cache folder only costs the search next time
     return found.k_rel, found.apex_height
+
+
+def _cache_path(params: SlipParams, speed: float, capacity: Capacity, options: dict) -> Path | None:
+    """The cache file of one search, or None (no cache folder, or a capacity without ``digest()``)."""
+    folder = os.environ.get(CACHE_DIR_ENV)
+    if folder is None:
+        folder = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symslip")
+    digest = getattr(capacity, "digest", None)
+    if not folder or digest is None:
+        return None
+    key = json.dumps([params.mass, params.r0, params.n_stance_legs, params.g, float(speed),
+                      sorted((k, repr(v)) for k, v in options.items()), digest(), _source_digest()])
+    return Path(folder) / f"feasible-{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
+
+
+@lru_cache(maxsize=1)
+def _source_digest() -> str:
+    """A hash of this package's source (the search and the gait solver it calls)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode() + path.read_bytes())
+    return h.hexdigest()

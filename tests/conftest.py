@@ -1,0 +1,17 @@
+"""Session-wide test settings."""
+import os
+
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def feasible_reference_cache(tmp_path_factory):
+    """The feasible-reference disk cache in this session's own folder (subprocesses inherit it), not the
+    user's: tests neither read results from earlier code nor leave files behind."""
+    old = os.environ.get("SYMSLIP_CACHE_DIR")
+    os.environ["SYMSLIP_CACHE_DIR"] = str(tmp_path_factory.mktemp("symslip-cache"))
+    yield
+    if old is None:
+        del os.environ["SYMSLIP_CACHE_DIR"]
+    else:
+        os.environ["SYMSLIP_CACHE_DIR"] = old
