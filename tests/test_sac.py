@@ -5,6 +5,7 @@ import dataclasses
 import json
 import math
 import os
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -523,6 +524,7 @@ def test_provenance_names_the_machine_and_software_and_appends_each_start(tmp_pa
     git = entry["symslip"]["git"]  # this checkout's commit (tests run from one)
     assert git is None or (len(git["commit"]) == 40 and isinstance(git["dirty"], bool))
     assert provenance.git_commit(tmp_path) is None  # not a checkout
+    assert provenance.git_commit(Path(provenance.__file__).parent) is None  # inside one, not its top folder
     assert provenance.read(tmp_path) == []
     provenance.record(tmp_path, entry)
     assert provenance.record(tmp_path, {**entry, "step": 300}) == provenance.read(tmp_path)

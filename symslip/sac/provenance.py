@@ -42,12 +42,15 @@ def cpu_model() -> str:
 
 
 def git_commit(path: Path | None = None) -> dict | None:
-    """{"commit", "dirty"} of the git checkout holding ``path`` (default: this package), or None
-    where it is not in one or git is missing; "dirty": tracked files differ from the commit."""
-    where = str(path or Path(__file__).resolve().parents[2])
+    """{"commit", "dirty"} of the git checkout whose top folder is ``path`` (default: the one holding
+    this package's source), or None where it is none (an installed copy) or git is missing; "dirty":
+    tracked files differ from the commit."""
+    where = Path(path or Path(__file__).resolve().parents[2])
     try:
-        run = lambda *args: subprocess.run(["git", "-C", where, *args], capture_output=True,  # noqa: E731
+        run = lambda *args: subprocess.run(["git", "-C", str(where), *args], capture_output=True,  # noqa: E731
                                            text=True, timeout=10, check=True).stdout.strip()
+        if Path(run("rev-parse", "--show-toplevel")).resolve() != where.resolve():
+            return None  # e.g. site-packages inside some other checkout
         return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "-uno"))}
     except (OSError, subprocess.SubprocessError):
         return None
