@@ -28,6 +28,8 @@ from grid import _merged, _write_json  # noqa: E402
 TRIAL_FILES = ("config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "error.txt", "policy.pt",
                "provenance.json")
 GRID_FILES = ("grid.json", "summary.json")
+PER_TRIAL = ("time_limit_s",)
+"""Overrides that may differ between the commands of one cell: each trial records its own (trial.json)."""
 BEST = "best_policy.pt"
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -139,7 +141,8 @@ def _read(path: Path) -> dict:
 def add(grid_dir: Path, dest: Path) -> dict:
     """Add the finished trials of ``grid_dir`` that ``dest`` (an earlier copy) lacks; returns what
     ``collect`` returns, plus "skipped": [names already there, the same]. Raises FileExistsError,
-    copying nothing, when a trial already there differs, and ValueError when the grids' overrides differ."""
+    copying nothing, when a trial already there differs, and ValueError when the grids' overrides differ
+    (other than the wall-clock budget, which each trial's trial.json records)."""
     grid_dir, dest = Path(grid_dir), Path(dest)
     if not (grid_dir / "trials").is_dir():
         raise FileNotFoundError(f"{grid_dir} has no trials/ folder: is it a grid's --out?")
@@ -152,9 +155,10 @@ def add(grid_dir: Path, dest: Path) -> dict:
         raise FileExistsError(f"{dest} already holds a different copy of {', '.join(differ)}: nothing added")
     old_grid, new_grid = _read(dest / "grid.json"), _read(grid_dir / "grid.json")
     mine, theirs = old_grid.get("overrides"), new_grid.get("overrides")
-    if mine is not None and theirs is not None and mine != theirs:
-        keys = sorted(k for k in {**mine, **theirs} if mine.get(k) != theirs.get(k))
-        raise ValueError(f"{grid_dir}'s overrides differ from {dest}'s in {', '.join(keys)}: not the same cell")
+    if mine is not None and theirs is not None:  # a trial's own budget is in its trial.json
+        keys = sorted(k for k in {**mine, **theirs} if k not in PER_TRIAL and mine.get(k) != theirs.get(k))
+        if keys:
+            raise ValueError(f"{grid_dir}'s overrides differ from {dest}'s in {', '.join(keys)}: not the same cell")
     new = [r for r in runs if r not in there]
     best: dict[str, str] = {}
     for run in new:

@@ -117,9 +117,12 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
     (cell / "trials" / names[0] / "eval.json").write_text("{}")
     with pytest.raises(FileExistsError, match=f"different copy of {names[0]}"):
         collect.add(tmp_path, cell)
-    (early / "grid.json").write_text(json.dumps({**first, "overrides": {**overrides, "total_steps": 600}}))
-    with pytest.raises(ValueError, match="overrides differ .* in total_steps"):
+    (early / "grid.json").write_text(json.dumps({**first, "overrides": {**overrides, "total_steps": 600,
+                                                                         "time_limit_s": 99.0}}))
+    with pytest.raises(ValueError, match="overrides differ .* in total_steps: not"):  # the budget may differ
         collect.add(early, light)
+    (early / "grid.json").write_text(json.dumps({**first, "overrides": {**overrides, "time_limit_s": 99.0}}))
+    assert collect.add(early, light)["skipped"] == [names[0]]  # another budget: the same cell
     with pytest.raises(FileNotFoundError, match="earlier copy"):
         collect.add(tmp_path, tmp_path / "nowhere")
 
