@@ -317,7 +317,10 @@ def _cache_path(params: SlipParams, speed: float, capacity: Capacity, options: d
     """The cache file of one search, or None (no cache folder, or a capacity without ``digest()``)."""
     folder = os.environ.get(CACHE_DIR_ENV)
     if folder is None:
-        folder = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symslip")
+        try:
+            folder = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symslip")
+        except RuntimeError:  # no home folder to put it in
+            return None
     digest = getattr(capacity, "digest", None)
     if not folder or digest is None:
         return None
