@@ -75,7 +75,7 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
     for name in names:
         src, dst = tmp_path / "trials" / name, light / "trials" / name
         kept = {p.name for p in dst.iterdir()}
-        assert {"config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "policy.pt"} <= kept
+        assert {"config.json", "metrics.csv", "eval.csv", "eval.json", "trial.json", "policy.pt", "provenance.json"} <= kept
         assert kept <= set(collect.TRIAL_FILES) | {collect.BEST}  # no checkpoints/, no tb/
         assert filecmp.cmp(src / "policy.pt", dst / "policy.pt", shallow=False)
         best, final = load_checkpoint(src / collect.BEST), load_checkpoint(src / "policy.pt")
