@@ -170,13 +170,7 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
         trial_config(spec)
     from ray import tune
 
-    out.mkdir(parents=True, exist_ok=True)
-    record = out / "grid.json"
-    old = json.loads(record.read_text()) if record.is_file() else {}
-    commands = old.get("commands", []) + [{"command": command, "cwd": os.getcwd(),
-                                           "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}]
-    listed = old.get("trials", []) + [t for t in trials if t not in old.get("trials", [])]
-    _write_json(record, {"commands": commands, "trials": listed, "overrides": overrides})
+    record_command(out, command, trials, overrides)
     started = time.time()
     with ray_session(address, cpus):
         tuner = tune.Tuner(
@@ -197,8 +191,34 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
             ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]
     summary = {"completed": sorted(completed), "failed": failed, "ended": dict(sorted(ended.items())),
                "wall_time_s": time.time() - started}
-    _write_json(out / "summary.json", _merged(out / "summary.json", summary))
+    with _locked(out):
+        _write_json(out / "summary.json", _merged(out / "summary.json", summary))
     return summary
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold OUT's lock: commands sharing one OUT read, merge and write its JSON files one at a time."""
+    import fcntl
+
+    with open(out / ".grid.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def record_command(out: Path, command: str | None, trials: list[dict], overrides: dict) -> None:
+    """Append ``command`` (with its folder and start time) and its new ``trials`` to OUT/grid.json."""
+    out.mkdir(parents=True, exist_ok=True)
+    record = out / "grid.json"
+    with _locked(out):
+        old = json.loads(record.read_text()) if record.is_file() else {}
+        commands = old.get("commands", []) + [{"command": command, "cwd": os.getcwd(),
+                                               "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}]
+        listed = old.get("trials", []) + [t for t in trials if t not in old.get("trials", [])]
+        _write_json(record, {"commands": commands, "trials": listed, "overrides": overrides})
 
 
 def _merged(path: Path, summary: dict) -> dict:

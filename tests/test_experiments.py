@@ -36,6 +36,24 @@ def load_grid():
     return load_experiment("grid")
 
 
+def test_commands_started_at_once_into_one_out_are_all_recorded(tmp_path):
+    """Commands sharing an OUT may start together (the README's grid); each one's line and trials reach
+    grid.json (before OUT's lock: a lost update, or one command's rename moving the other's file away)."""
+    import multiprocessing
+
+    grid, fork = load_grid(), multiprocessing.get_context("fork")
+    commands = [fork.Process(target=grid.record_command, args=(tmp_path, f"command {k}", [{"seed": k}], {}))
+                for k in range(32)]
+    for c in commands:
+        c.start()
+    for c in commands:
+        c.join()
+    assert [c.exitcode for c in commands] == [0] * 32
+    record = json.loads((tmp_path / "grid.json").read_text())
+    assert sorted(c["command"] for c in record["commands"]) == sorted(f"command {k}" for k in range(32))
+    assert sorted(t["seed"] for t in record["trials"]) == list(range(32))
+
+
 def test_grid_is_the_papers():
     grid = load_grid()
     trials = grid.grid("bolt", (1.05, 2.10))
