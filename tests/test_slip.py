@@ -184,6 +184,30 @@ def test_const_bound_centres_on_target_speed():
     assert not SlipBound(ref).check(s, 3).inside
 
 
+@pytest.mark.parametrize("kind", ["slip", "const"])
+def test_bound_rescaled_equals_bound_built_anew(kind):
+    """The ε curriculum rescales each env's bound every step (`with_epsilon`): the half-widths
+    must be those of a bound built at that ε, bit for bit, and the original must not move."""
+    ref = reference(BOLT, 1.05, 0.005, horizon_s=3.0)
+    bound = make_bound(kind, ref)
+    before = bound.rho(7).copy()
+    for eps in (1.5, 1.2345678901234, 0.75, 2.0, 1e-3, None):
+        rescaled, fresh = bound.with_epsilon(eps), make_bound(kind, ref, eps)
+        assert rescaled.epsilon == fresh.epsilon and type(rescaled) is type(fresh)
+        for k in (0, 3, ref.n_steps - 1):
+            np.testing.assert_array_equal(rescaled.rho(k), fresh.rho(k))
+            np.testing.assert_array_equal(rescaled.centre(k), fresh.centre(k))
+        steps = np.arange(ref.n_steps)
+        wobble = ref.state + 0.9 * fresh.epsilon * 0.05 * np.sin(steps)[:, None]
+        np.testing.assert_array_equal(rescaled.contains(wobble, steps), fresh.contains(wobble, steps))
+    r0 = BOLT.r0
+    np.testing.assert_array_equal(bound.with_epsilon(1.3).rho(0)[1], 1.3 * r0 / 2)  # the formula as written
+    np.testing.assert_array_equal(bound.rho(7), before)
+    assert bound.epsilon == {"slip": 0.75, "const": 2.0}[kind]
+    with pytest.raises(ValueError, match="epsilon"):
+        bound.with_epsilon(0.0)
+
+
 def test_bound_errors():
     ref = reference(BOLT, 1.05, 0.005, horizon_s=2.0)
     with pytest.raises(ValueError, match="'slip', 'const'"):

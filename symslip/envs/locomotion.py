@@ -478,7 +478,7 @@ class LocomotionEnv(gym.Env):
 
     def set_epsilon(self, epsilon: float) -> None:
         """Rescale the bound (e.g. a curriculum); takes effect at the next check."""
-        self.bound = make_bound(self.config.bound, self.reference, epsilon)
+        self.bound = self.bound.with_epsilon(epsilon)
 
     def set_stance_bound(self, on: bool) -> None:
         """Switch the stance bound (its curriculum); takes effect at the next step."""

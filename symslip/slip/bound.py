@@ -14,6 +14,7 @@ s = [x, y, z, ẋ, ẏ, ż]; the robot is inside iff |s_G − c(k)| < ρ(k) in e
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -41,13 +42,23 @@ class _Bound:
     kind: str
     default_epsilon: float
 
-    def __init__(self, reference: SlipReference, epsilon: float | None, centre: np.ndarray, rho: np.ndarray):
+    def __init__(self, reference: SlipReference, epsilon: float, centre: np.ndarray, unit_rho: np.ndarray):
         self.reference = reference
+        self._centre, self._unit_rho = centre, unit_rho  # ρ(k) = ε · unit_rho(k)
+        self._centre.flags.writeable = self._unit_rho.flags.writeable = False
+        self._scale(epsilon)
+
+    def _scale(self, epsilon: float) -> None:
         self.epsilon = epsilon
-        self._centre = centre
-        self._rho = rho
-        for a in (self._centre, self._rho):
-            a.flags.writeable = False
+        self._rho = epsilon * self._unit_rho
+        self._rho.flags.writeable = False
+
+    def with_epsilon(self, epsilon: float | None) -> _Bound:
+        """The same bound at another ε (None: the kind's default), sharing this one's centre and
+        unit half-widths; equal bit for bit to one built anew (a curriculum rescales it every step)."""
+        bound = copy.copy(self)
+        bound._scale(self._epsilon(epsilon, self.default_epsilon))
+        return bound
 
     @staticmethod
     def _epsilon(epsilon: float | None, default: float) -> float:
@@ -95,8 +106,8 @@ class SlipBound(_Bound):
         r0 = reference.params.r0
         dx, dz = reference.delta_xdot, reference.delta_zdot
         inf = np.full_like(dx, np.inf)
-        rho = eps * np.stack([inf, np.full_like(dx, r0 / 2), np.full_like(dx, r0 / 4), dx, dz / 2, dz / 2], axis=1)
-        super().__init__(reference, eps, reference.state, rho)
+        unit = np.stack([inf, np.full_like(dx, r0 / 2), np.full_like(dx, r0 / 4), dx, dz / 2, dz / 2], axis=1)
+        super().__init__(reference, eps, reference.state, unit)
 
 
 class ConstBound(_Bound):
@@ -110,10 +121,10 @@ class ConstBound(_Bound):
         n, r0 = reference.n_steps, reference.params.r0
         centre = np.zeros((n, 6))
         centre[:, 3] = reference.speed
-        rho = np.full((n, 6), np.inf)
-        rho[:, 1] = eps * r0 / 2
-        rho[:, 3] = eps * reference.delta_xdot
-        super().__init__(reference, eps, centre, rho)
+        unit = np.full((n, 6), np.inf)
+        unit[:, 1] = r0 / 2
+        unit[:, 3] = reference.delta_xdot
+        super().__init__(reference, eps, centre, unit)
 
 
 _KINDS = {cls.kind: cls for cls in (SlipBound, ConstBound)}
