@@ -529,6 +529,22 @@ def test_time_to_run_table_says_how_final_episodes_ended():
     assert "| 109 | 108 | — | 1.06 |" in rows[3]
 
 
+def test_provenance_tells_cpus_of_one_name_apart_by_family_and_model(tmp_path):
+    """Two virtual machines that both say "AMD EPYC" (Zen 4: family 25; Zen 5: family 26) round
+    differently, so the recorded cpu names the first processor's family and model."""
+    from symslip.sac.provenance import cpu_model
+
+    entry = "processor\t: {i}\nvendor_id\t: AuthenticAMD\ncpu family\t: {f}\nmodel\t\t: {m}\nmodel name\t: AMD EPYC\n\n"
+    zen4, zen5 = tmp_path / "zen4", tmp_path / "zen5"
+    zen4.write_text(entry.format(i=0, f=25, m=17) + entry.format(i=1, f=26, m=2))
+    zen5.write_text(entry.format(i=0, f=26, m=2))
+    assert cpu_model(zen4) == "AMD EPYC (cpu family 25, model 17)"
+    assert cpu_model(zen5) == "AMD EPYC (cpu family 26, model 2)"
+    bare = tmp_path / "bare"
+    bare.write_text("processor\t: 0\nmodel name\t: Some CPU\n")
+    assert cpu_model(bare) == "Some CPU"
+
+
 def test_time_to_run_names_the_machines_that_trained_each_seed(tmp_path):
     from symslip.sac import provenance
 

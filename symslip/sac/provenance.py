@@ -30,12 +30,20 @@ NUMERIC_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "MKL_CBWR", "MKL_ENABLE_INS
 """Environment variables that change which kernels run, hence the numbers."""
 
 
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what :mod:`platform` says)."""
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU's model name with its family and model numbers (``/proc/cpuinfo`` on Linux: a virtual
+    machine may name only "AMD EPYC", whose Zen 4 and Zen 5 parts round differently), else what
+    :mod:`platform` says."""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        fields: dict[str, str] = {}
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            if not key.strip() and fields:
+                break  # the first processor's entry is enough
+            fields.setdefault(key.strip(), value.strip())
+        if "model name" in fields:
+            numbers = ", ".join(f"{k} {fields[k]}" for k in ("cpu family", "model") if k in fields)
+            return f"{fields['model name']} ({numbers})" if numbers else fields["model name"]
     except OSError:
         pass
     return platform.processor() or platform.machine()
