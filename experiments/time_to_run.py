@@ -220,6 +220,22 @@ def machines(summary: dict) -> str:
     return "Machines: " + "; ".join(f"{kind}: {', '.join(runs)}" for kind, runs in seen.items()) + "."
 
 
+def machine_state(summary: dict) -> str:
+    """Each run's machine state at its starts (RUN/provenance.json): the one-thread 256³ matmul speed
+    and the load average. Wall-clock compares only between runs whose machine ran at one speed."""
+    from symslip.sac.provenance import read
+
+    parts = []
+    for label, seeds in summary["variants"].items():
+        for seed, s in seeds.items():
+            starts = [f"{e['matmul_gflops']:.0f} GFLOP/s, load {e['load_average']:.1f}"
+                      for e in read(Path(s["run"])) if e.get("matmul_gflops") is not None]
+            if starts:
+                parts.append(f"{label} {seed}: {'; '.join(starts)}")
+    return ("Machine state at each start (one-thread 256³ float32 matmul, load average): "
+            + " | ".join(parts) + ".") if parts else ""
+
+
 def plot(summary: dict, out: Path) -> Path:
     import matplotlib
 
@@ -299,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         "—: not measurable, the episode is shorter than one SLIP period + 20 steps, or for the gait class and " \
         "alternation than 300 steps; gait classes, alternation, double support and the peak GRF ratio (per-leg peak " \
         "vertical force against the SLIP reference's) as defined in symslip/analysis/gait.py):\n\n" + spread(summary) \
-        + "\n\n" + machines(summary)
+        + "\n\n" + machines(summary) + (f"\n\n{state}" if (state := machine_state(summary)) else "")
     (args.out / "summary.md").write_text(md + "\n")
     plot(summary, args.out / "time_to_run.png")
     print(md)

@@ -564,6 +564,11 @@ def test_time_to_run_names_the_machines_that_trained_each_seed(tmp_path):
     assert f"{kind}: default 0;" in line
     assert f"{kind} then Other CPU (AVX512, {here['cores']} cores, torch {torch.__version__}): default 1;" in line
     assert line.endswith("not recorded (trained before provenance.json): none 0.")
+    assert here["matmul_gflops"] > 0 and here["load_average"] >= 0
+    state = ttr.machine_state(summary)  # run b's two starts, run c none
+    assert state.startswith("Machine state at each start") and "none 0" not in state
+    assert f"default 0: {here['matmul_gflops']:.0f} GFLOP/s, load {here['load_average']:.1f} |" in state
+    assert state.count("GFLOP/s") == 3
 
 
 def test_gait_spread_compares_groups_over_the_seeds_with_a_gait(tmp_path):

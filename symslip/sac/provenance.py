@@ -71,8 +71,28 @@ def _version(name: str) -> str | None:
         return None
 
 
+def matmul_gflops(seconds: float = 0.3, n: int = 256) -> float:
+    """This machine's speed now: one thread's float32 n×n×n matmuls per second (GFLOP/s), the default
+    networks' shape. On a shared (virtual) machine it changes over time, and wall-clock with it."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        a, b = torch.randn(n, n), torch.randn(n, n)
+        for _ in range(20):
+            a @ b
+        count, t0 = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - t0) < seconds:
+            for _ in range(20):
+                a @ b
+            count += 20
+        return 2 * n ** 3 * count / elapsed / 1e9
+    finally:
+        torch.set_num_threads(threads)
+
+
 def provenance(step: int, threads: int, device: str = "cpu") -> dict:
-    """One start of a run: its env step, the learner's threads and device, the machine and the software."""
+    """One start of a run: its env step, the learner's threads and device, the machine and the software,
+    and the machine's state then (load average, one-thread matmul speed)."""
     entry = {
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "step": int(step), "threads": int(threads),
         "device": device, "host": platform.node(), "cpu": cpu_model(),
@@ -82,6 +102,8 @@ def provenance(step: int, threads: int, device: str = "cpu") -> dict:
         "symslip": {"version": _version("symslip"), "git": git_commit()},
         "packages": {name: _version(name) for name in PACKAGES},
         "env": {name: os.environ[name] for name in NUMERIC_ENV if name in os.environ},
+        "load_average": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+        "matmul_gflops": round(matmul_gflops(), 1),
     }
     if device.startswith("cuda") and torch.cuda.is_available():
         entry["gpu"] = torch.cuda.get_device_name()
