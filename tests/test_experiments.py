@@ -549,7 +549,9 @@ def test_time_to_run_names_the_machines_that_trained_each_seed(tmp_path):
     from symslip.sac import provenance
 
     ttr = load_time_to_run()
+    rng = torch.get_rng_state()
     here = provenance.provenance(0, 2)
+    assert torch.equal(rng, torch.get_rng_state())  # its matmul probe leaves a run's random numbers alone
     other = {**here, "cpu": "Other CPU", "cpu_capability": "AVX512", "step": 20_000}
     runs = {name: tmp_path / name for name in ("a", "b", "c")}
     for run in runs.values():

@@ -77,7 +77,8 @@ def matmul_gflops(seconds: float = 0.3, n: int = 256) -> float:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        a, b = torch.randn(n, n), torch.randn(n, n)
+        rng = torch.Generator().manual_seed(0)  # not the global generator: a run's numbers stay its own
+        a, b = torch.randn(n, n, generator=rng), torch.randn(n, n, generator=rng)
         for _ in range(20):
             a @ b
         count, t0 = 0, time.perf_counter()
