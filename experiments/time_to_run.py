@@ -205,33 +205,36 @@ def spread(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _starts(summary: dict):
+    """(label, seed, the run's provenance.json entries: one per start and resume) for every run."""
+    from symslip.sac.provenance import read
+
+    for label, seeds in summary["variants"].items():
+        for seed, s in seeds.items():
+            yield label, seed, read(Path(s["run"]))
+
+
 def machines(summary: dict) -> str:
     """Which machines trained the seeds (RUN/provenance.json: CPU, torch's kernel set, cores): a seed's
     numbers repeat bit for bit only on the same kind of CPU."""
-    from symslip.sac.provenance import read
-
     seen: dict[str, list[str]] = {}
-    for label, seeds in summary["variants"].items():
-        for seed, s in seeds.items():
-            kinds = list(dict.fromkeys(  # in the order the run was started and resumed
-                f"{e['cpu']} ({e['cpu_capability']}, {e['cores']} cores, torch {e['packages']['torch']})"
-                for e in read(Path(s["run"])))) or ["not recorded (trained before provenance.json)"]
-            seen.setdefault(" then ".join(kinds), []).append(f"{label} {seed}")
+    for label, seed, entries in _starts(summary):
+        kinds = list(dict.fromkeys(  # in the order the run was started and resumed
+            f"{e['cpu']} ({e['cpu_capability']}, {e['cores']} cores, torch {e['packages']['torch']})"
+            for e in entries)) or ["not recorded (trained before provenance.json)"]
+        seen.setdefault(" then ".join(kinds), []).append(f"{label} {seed}")
     return "Machines: " + "; ".join(f"{kind}: {', '.join(runs)}" for kind, runs in seen.items()) + "."
 
 
 def machine_state(summary: dict) -> str:
     """Each run's machine state at its starts (RUN/provenance.json): the one-thread 256³ matmul speed
     and the load average. Wall-clock compares only between runs whose machine ran at one speed."""
-    from symslip.sac.provenance import read
-
     parts = []
-    for label, seeds in summary["variants"].items():
-        for seed, s in seeds.items():
-            starts = [f"{e['matmul_gflops']:.0f} GFLOP/s, load {e['load_average']:.1f}"
-                      for e in read(Path(s["run"])) if e.get("matmul_gflops") is not None]
-            if starts:
-                parts.append(f"{label} {seed}: {'; '.join(starts)}")
+    for label, seed, entries in _starts(summary):
+        starts = [f"{e['matmul_gflops']:.0f} GFLOP/s, load {e['load_average']:.1f}"
+                  for e in entries if e.get("matmul_gflops") is not None]
+        if starts:
+            parts.append(f"{label} {seed}: {'; '.join(starts)}")
     return ("Machine state at each start (one-thread 256³ float32 matmul, load average): "
             + " | ".join(parts) + ".") if parts else ""
 
