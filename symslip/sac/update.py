@@ -7,7 +7,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
 import torch.nn.functional as F
@@ -211,20 +211,23 @@ def actor_alpha_step(agent: nn.Module, obs: Tensor, alpha: Tensor, target_entrop
 
 
 class TwoThreads:
-    """A second thread for :func:`simultaneous_sac_update`, and the snapshot that lets its two halves
-    run at once: the second thread draws the target's a' from the agent's actor and then moves it
-    (the actor step), reading ``critics`` (a copy of the agent's critics at the update's start) while
-    the critic step, on the calling thread, moves the agent's own. torch's kernels release the GIL,
-    so on two cores the two halves overlap."""
+    """A second thread for :func:`simultaneous_sac_update`, and the snapshots that let its two steps
+    run at once: the actor step reads ``critics`` (a copy of the agent's critics at the update's
+    start) while the critic step, on the calling thread, moves the agent's own; the critic step's
+    target reads ``actor`` (a copy of the agent's actor) while the actor step moves the agent's own.
+    torch's kernels release the GIL, so on two cores the two steps overlap."""
 
     def __init__(self, agent: SACAgent) -> None:
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="symslip-actor-step")
+        self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
         self.critics = copy.deepcopy(agent.critics).requires_grad_(False)
-        self._copies, self._params = list(self.critics.parameters()), list(agent.critics.parameters())
+        self._pairs = [(list(self.actor.parameters()), list(agent.actor.parameters())),
+                       (list(self.critics.parameters()), list(agent.critics.parameters()))]
 
     @torch.no_grad()
     def snapshot(self) -> None:
-        torch._foreach_copy_(self._copies, self._params)
+        for copies, params in self._pairs:
+            torch._foreach_copy_(copies, params)
 
     def close(self) -> None:
         self.pool.shutdown(wait=True)
@@ -252,11 +255,9 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
 
     with θ, φ, α those before this update's steps (`sac_update`'s actor sees the critics after
     theirs). The critic step (y, L_Q) and the actor and temperature steps (L_π, L_α) then share
-    nothing that either writes, so with ``threads`` the second thread draws the target's
-    a' ~ π_θ(·|s') and then takes the actor step, while this thread evaluates Q_φi(s, a), then
-    the target critics at (s', a') and the critic step. Both noises are drawn first, here, so the
-    numbers are the same with and without ``threads`` (bit for bit) and on any number of cores.
-    Targets last:
+    nothing that either writes, so with ``threads`` the actor step runs on its thread while the
+    critic step runs on this one. Both noises are drawn first, here, so the numbers are the same
+    with and without ``threads`` (bit for bit) and on any number of cores. Targets last:
     Q̄_i ← (1 − τ) Q̄_i + τ Q_i.
     """
     obs, action, reward, next_obs, done, discount = critic_batch(batch, augment, gamma)
@@ -264,16 +265,13 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
     next_noise = torch.randn(next_obs.shape[0], action.shape[-1], device=action.device)
     pi_noise = torch.randn(batch["obs"].shape[0], action.shape[-1], device=action.device)
 
-    @torch.no_grad()
-    def next_action(actor: nn.Module) -> tuple[Tensor, Tensor]:  # (a', log π_θ(a'|s'))
-        return tanh_normal_sample(*actor(next_obs), next_noise)
+    def target(actor: nn.Module) -> Tensor:
+        with torch.no_grad():
+            next_action, next_logp = tanh_normal_sample(*actor(next_obs), next_noise)
+            return reward + discount * (1.0 - done) * (agent.targets(next_obs, next_action).amin(0) - alpha * next_logp)
 
-    @torch.no_grad()
-    def target(next_action: Tensor, next_logp: Tensor) -> Tensor:
-        return reward + discount * (1.0 - done) * (agent.targets(next_obs, next_action).amin(0) - alpha * next_logp)
-
-    def critic_step(q: Tensor, y: Tensor) -> Tensor:
-        q_loss = (q - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
+    def critic_step(y: Tensor) -> Tensor:
+        q_loss = (agent.critics(obs, action) - y).square().mean(-1).sum()  # Σ_i MSE(Q_i, y)
         _step(agent.critic_opt, q_loss)
         return q_loss.detach()
 
@@ -282,25 +280,14 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
                                 lambda o, a: critics(o, a).amin(0), pi_noise)
 
     if threads is None:  # one after the other, in the order that keeps θ and φ unmoved until read
-        y = target(*next_action(agent.actor))
+        y = target(agent.actor)
         losses = actor_step(agent.critics)
-        q_loss = critic_step(agent.critics(obs, action), y)
+        q_loss = critic_step(y)
     else:
         threads.snapshot()
-        handoff: Future = Future()
-
-        def second_thread() -> dict[str, Tensor]:  # a' for the target first, then the actor step
-            try:
-                handoff.set_result(next_action(agent.actor))  # before the actor step moves it
-            except BaseException as exc:
-                handoff.set_exception(exc)
-                raise
-            return actor_step(threads.critics)
-
-        future = threads.pool.submit(second_thread)
+        future = threads.pool.submit(actor_step, threads.critics)
         try:
-            q = agent.critics(obs, action)  # while the second thread draws a'
-            q_loss = critic_step(q, target(*handoff.result()))
+            q_loss = critic_step(target(threads.actor))
         finally:
             losses = future.result()
     with torch.no_grad():
