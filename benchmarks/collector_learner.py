@@ -3,7 +3,8 @@ collector with N envs (one batched policy forward) at several replay ratios, and
 configuration (8 envs, 0.25 updates per step) with its envs in 1 or 2 worker processes that step
 while the learner updates (``env_workers``), and the ``default`` preset on 1 torch thread against 2
 (``threads``: one run on both cores), with either update (``update``: ``sequential`` against
-``simultaneous``, whose actor step runs on a second thread) or CrossQ's, side by side in one run.
+``simultaneous``, whose actor step runs on a second thread) or CrossQ's, and with the threads and
+env workers pinned to the two halves of the cores (``affinity="split"``), side by side in one run.
 
     .venv/bin/python benchmarks/collector_learner.py [--steps 6000] [--robot bolt] [--rounds 1]
 
@@ -45,6 +46,10 @@ CONFIGS = {
         {"preset": "default", "threads": 1, "update": "sequential", "env_workers": 1},
     "default preset, simultaneous update, 2 threads, envs in 1 env worker":
         {"preset": "default", "threads": 2, "update": "simultaneous", "env_workers": 1},
+    "default preset, simultaneous update, 2 threads, split affinity":
+        {"preset": "default", "threads": 2, "update": "simultaneous", "affinity": "split"},
+    "default preset, simultaneous update, 2 threads, envs in 1 env worker, split affinity":
+        {"preset": "default", "threads": 2, "update": "simultaneous", "env_workers": 1, "affinity": "split"},
     "default preset, CrossQ update, 1 thread": {"preset": "default", "threads": 1, **CROSSQ},
     "default preset, CrossQ update, 2 threads": {"preset": "default", "threads": 2, **CROSSQ},
 }

@@ -988,6 +988,52 @@ def test_resume_with_env_workers_pink_noise_and_n_step_is_bit_identical(tmp_path
     assert mp.active_children() == []  # the killed run's workers were stopped too
 
 
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="pinning needs Linux and two cores")
+def test_split_affinity_pins_the_threads_and_workers_not_the_numbers(tmp_path, monkeypatch):
+    """affinity="split": the main thread runs on the first half of the cores, the actor-step thread and
+    the env workers (at idle priority) on the second, during the run; afterwards the caller's thread has its cores back.
+    The weights and metrics are those of the unpinned run, bit for bit. With it, threads=0 does not
+    reserve a core per env worker (they share the actor-step thread's half)."""
+    import multiprocessing as mp
+
+    from symslip.sac import cores
+    from symslip.sac.trainer import learner_threads
+
+    import symslip.sac.trainer as trainer_module
+    allowed = cores.allowed()
+    first, second = cores.halves(allowed)
+    seen = []
+
+    class Watching(TwoThreads):
+        def snapshot(self) -> None:
+            worker = [(set(os.sched_getaffinity(p.pid)), os.sched_getscheduler(p.pid)) for p in mp.active_children()]
+            seen.append((cores.allowed(), self.pool.submit(cores.allowed).result(), worker))
+            super().snapshot()
+    monkeypatch.setattr(trainer_module, "TwoThreads", Watching)
+    fields = dict(total_steps=300, warmup_steps=100, n_envs=2, env_workers=1, threads=2, update="simultaneous",
+                  symmetry="equivariant", critic_norm="layer")
+    runs = {a: train(small_config(affinity=a, **fields), tmp_path / a, env_fn=toy_env(), progress=False)
+            for a in ("none", "split")}
+    assert cores.allowed() == allowed
+    split_seen = seen[len(seen) // 2:]
+    assert len(split_seen) == runs["split"].updates > 40
+    assert all(main == first and actor == second and workers == [(second, os.SCHED_IDLE)]
+               for main, actor, workers in split_seen)
+    assert all(main == allowed and actor == allowed for main, actor, _ in seen[:len(seen) // 2])
+    a, b = runs["none"].agent.state_dict(), runs["split"].agent.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / "none" / "metrics.csv").read_text() == (tmp_path / "split" / "metrics.csv").read_text()
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    n = len(allowed)
+    assert learner_threads(small_config(threads=0, n_envs=4, env_workers=1, affinity="split")) == n
+    assert cores.halves({4, 0, 2}) == ({0, 2}, {4})
+    with pytest.raises(ValueError, match="at least two"):
+        cores.halves({0})
+    with pytest.raises(ValueError, match=r"SACConfig.affinity = 'pinned'; valid: 'none', 'split'"):
+        small_config(affinity="pinned")
+
+
 def test_env_workers_bad_values_are_named():
     from symslip.sac.workers import split_envs
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,7 +84,9 @@ class SACConfig:
     adam_beta1: float = 0.9               # every Adam's β1 (CrossQ: 0.5)
     device: str = "cpu"                   # learner device: "cpu" | "cuda" | "auto"; collection stays on CPU
     threads: int = 1                      # torch intra-op threads of the training process (0: one per core it may use,
-                                          # less env_workers); results do not depend on it (tested), only speed
+                                          # less env_workers unless affinity="split"); results do not depend on it (tested), only speed
+    affinity: str = "none"                # "none" | "split": main learner thread on half the cores, the actor-step thread
+                                          # and env workers on the other half (symslip.sac.cores); only speed changes
     # bookkeeping
     seed: int = 0
     log_interval: int = 1_000             # env steps between loss rows in metrics.csv / TensorBoard
@@ -118,8 +121,10 @@ class SACConfig:
 
         from symslip.sac.update import UPDATES
 
+        from symslip.sac.cores import AFFINITIES
+
         choices = {"exploration": EXPLORATION, "device": ("cpu", "cuda", "auto"), "critic_norm": CRITIC_NORMS,
-                   "update": tuple(UPDATES)}
+                   "update": tuple(UPDATES), "affinity": AFFINITIES}
         for name, valid in choices.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"invalid SACConfig.{name} = {getattr(self, name)!r}; valid: "
@@ -151,6 +156,9 @@ class SACConfig:
                 f"policy_delay = {self.policy_delay}"
             raise ValueError(f"SACConfig.{bad} needs update = 'crossq' (got {self.update!r}): batch-renormalised "
                              f"critics and a policy delay are CrossQ's, whose update has no target critics")
+        if self.affinity == "split" and not hasattr(os, "sched_setaffinity"):
+            raise ValueError("SACConfig.affinity = 'split' pins threads with os.sched_setaffinity, which this "
+                             "platform lacks (Linux only); use affinity = 'none'")
         if not (isinstance(self.env_workers, int) and 0 <= self.env_workers <= self.n_envs):
             raise ValueError(f"invalid SACConfig.env_workers = {self.env_workers!r}; valid: an integer from 0 "
                              f"(envs in the learner's process) to SACConfig.n_envs = {self.n_envs}")

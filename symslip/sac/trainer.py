@@ -45,6 +45,7 @@ import torch
 from tqdm import tqdm
 
 from symslip.nets import export
+from symslip.sac import cores
 from symslip.sac.buffer import Replay
 from symslip.sac.checkpoint import (CheckpointError, check_compatible, latest_checkpoint, load_checkpoint,
                                     save_checkpoint, save_policy)
@@ -94,12 +95,14 @@ def resolve_device(name: str) -> torch.device:
 def learner_threads(config: SACConfig) -> int:
     """torch's intra-op threads for a run: ``config.threads``, or for 0 the OMP_NUM_THREADS of the
     environment where set (schedulers such as Ray set it per trial), else the cores this process may
-    run on less one per env worker (each worker steps its envs on a core of its own)."""
+    run on less one per env worker (each worker steps its envs on a core of its own), or with
+    ``affinity="split"`` all of them (the workers share the actor-step thread's half)."""
     if config.threads:
         return config.threads
     if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]) > 0:
         return int(os.environ["OMP_NUM_THREADS"])
-    return max(1, len(os.sched_getaffinity(0)) - config.env_workers)
+    reserved = 0 if config.affinity == "split" else config.env_workers
+    return max(1, len(os.sched_getaffinity(0)) - reserved)
 
 
 def curriculum_epsilon(config: SACConfig, step: int) -> float | None:
@@ -364,9 +367,18 @@ class Trainer:
         n = len(collector)
         threads, learner = torch.get_num_threads(), learner_threads(cfg)
         record(self.run_dir, provenance(self.step, learner, self.device.type))
+        main_cores = None  # with affinity="split": this thread's cores before run() pinned it
         if cfg.update == "simultaneous" and learner >= 2 and self.device.type == "cpu":
-            self.two_threads = TwoThreads(agent)  # the critic and actor steps on a thread each,
-            learner //= 2                         # each with half the cores for its kernels
+            second = None
+            if cfg.affinity == "split":
+                main_cores = cores.allowed()
+                first, second = cores.halves(main_cores)
+                cores.pin(first)
+                for proc in getattr(collector.envs, "procs", []):  # env workers in the actor step's idle time
+                    cores.pin(second, proc.pid)
+                    cores.idle_priority(proc.pid)
+            self.two_threads = TwoThreads(agent, second)  # the critic and actor steps on a thread each,
+            learner //= 2                                 # each with half the cores for its kernels
         torch.set_num_threads(learner)  # the numbers do not depend on either, only the speed
         t0 = time.perf_counter()
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not progress, unit="step",
@@ -429,6 +441,8 @@ class Trainer:
             if self.two_threads is not None:
                 self.two_threads.close()
                 self.two_threads = None
+            if main_cores is not None:
+                cores.pin(main_cores)
             torch.set_num_threads(threads)
         return agent
 

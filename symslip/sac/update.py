@@ -8,6 +8,7 @@ import copy
 import math
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 
 import torch
 import torch.nn.functional as F
@@ -16,6 +17,7 @@ from torch import Tensor, nn
 from torchrl.modules import TanhNormal
 
 from symslip.nets.ensemble import CriticEnsemble
+from symslip.sac.cores import pin as cores_pin
 
 ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
 """(actor, obs, mean, log_std) -> scalar added to the actor loss (e.g. :class:`SymmetryLoss`)."""
@@ -215,10 +217,12 @@ class TwoThreads:
     run at once: the actor step reads ``critics`` (a copy of the agent's critics at the update's
     start) while the critic step, on the calling thread, moves the agent's own; the critic step's
     target reads ``actor`` (a copy of the agent's actor) while the actor step moves the agent's own.
-    torch's kernels release the GIL, so on two cores the two steps overlap."""
+    torch's kernels release the GIL, so on two cores the two steps overlap. ``cores``: the cores the
+    second thread runs on (`symslip.sac.cores.pin`); None leaves it to the scheduler."""
 
-    def __init__(self, agent: SACAgent) -> None:
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="symslip-actor-step")
+    def __init__(self, agent: SACAgent, cores: set[int] | None = None) -> None:
+        pin = None if cores is None else partial(cores_pin, set(cores))
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="symslip-actor-step", initializer=pin)
         self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
         self.critics = copy.deepcopy(agent.critics).requires_grad_(False)
         self._pairs = [(list(self.actor.parameters()), list(agent.actor.parameters())),
