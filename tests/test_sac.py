@@ -726,10 +726,14 @@ def test_presets_and_bad_values_are_named():
         const = preset_config("default", robot=robot, bound="const")
         assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
     assert (default.update, default.lr, solo.update, solo.lr) == ("simultaneous", 1e-3, "simultaneous", 1e-3)
-    assert set(PRESETS) == {"paper", "default", "session12", "gait", "hop"}
-    for robot in ("bolt", "solo"):  # session12: today's default with sac_update and the paper's step size
+    assert set(PRESETS) == {"paper", "default", "session23", "session12", "gait", "hop"}
+    assert default.batch_size == 128
+    for robot in ("bolt", "solo"):  # session23: today's default with the batch of 256
+        s23 = preset_config("session23", robot=robot)
+        assert s23 == dataclasses.replace(preset_config("default", robot=robot), preset="session23", batch_size=256)
+        # session12: session 23's default with sac_update and the paper's step size
         assert preset_config("session12", robot=robot) == dataclasses.replace(
-            preset_config("default", robot=robot), preset="session12", update="sequential", lr=3e-4)
+            s23, preset="session12", update="sequential", lr=3e-4)
     s12 = preset_config("session12", robot="bolt")
     for robot in ("bolt", "solo"):  # gait: session 11's default (the name of sessions 9-10), no lateral term
         assert preset_config("gait", robot=robot) == dataclasses.replace(preset_config("session12", robot=robot),
@@ -742,7 +746,7 @@ def test_presets_and_bad_values_are_named():
     assert preset_config("hop", robot="solo") == dataclasses.replace(preset_config("session12", robot="solo"),
                                                                      preset="hop")
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'session12', "
-                                         "'gait', 'hop'"):
+                                         "'gait', 'hop', 'session23'"):
         preset_config("fast")
     with pytest.raises(ValueError, match="exploration"):
         SACConfig(exploration="ou")
