@@ -850,7 +850,9 @@ def test_short_bolt_training_with_the_default_preset_gets_past_the_first_flight(
     two updates of its last collector step) 3.0–8.0 steps and returns 0.9–3.5, mostly ended in the
     flight (ẋ, the PD posture's feet catching the ground) or by the stance bound, except seed 1's
     (15.0 steps, return 5.2, in stance). Seed 0's margins: 1.95x the length, 1.27x the return (seeds
-    2–5: 1.9–5x, 1.15–4.8x). Session 12's default (lr 3e-4) gave seed 0 2.3x and 1.9x."""
+    2–5: 1.9–5x, 1.15–4.8x). Session 12's default (lr 3e-4) gave seed 0 2.3x and 1.9x. Session 24's
+    default (batch 128) gives seed 0 15.0 steps in all 10 episodes (ż in the first stance) against 7.6
+    before learning: 1.97x the length, 1.43x the return (the other seeds not re-measured)."""
     result, before = _short_bolt_training(tmp_path, "default")
     assert result["episode_length"] > 1.8 * before["episode_length"]
     assert result["return"] > 1.2 * before["return"]
