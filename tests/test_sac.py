@@ -727,8 +727,10 @@ def test_presets_and_bad_values_are_named():
         assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
     assert (default.update, default.lr, solo.update, solo.lr) == ("simultaneous", 1e-3, "simultaneous", 1e-3)
     assert set(PRESETS) == {"paper", "default", "session23", "session12", "gait", "hop"}
-    assert default.batch_size == 128
-    for robot in ("bolt", "solo"):  # session23: today's default with the batch of 256
+    # batches of 128 for Bolt with SLIP only (measured there); session23: today's default with Bolt's 256
+    assert (default.batch_size, solo.batch_size, preset_config("default", robot="bolt", bound="const").batch_size) == \
+        (128, 256, 256)
+    for robot in ("bolt", "solo"):
         s23 = preset_config("session23", robot=robot)
         assert s23 == dataclasses.replace(preset_config("default", robot=robot), preset="session23", batch_size=256)
         # session12: session 23's default with sac_update and the paper's step size
@@ -746,7 +748,7 @@ def test_presets_and_bad_values_are_named():
     assert preset_config("hop", robot="solo") == dataclasses.replace(preset_config("session12", robot="solo"),
                                                                      preset="hop")
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', 'session12', "
-                                         "'gait', 'hop', 'session23'"):
+                                         "'session23', 'gait', 'hop'"):
         preset_config("fast")
     with pytest.raises(ValueError, match="exploration"):
         SACConfig(exploration="ou")
