@@ -1,9 +1,10 @@
 """Cost of one full SAC update (replay sample + critic, actor, temperature and target steps) per
-symmetry mode, Bolt's dims, 2×256 networks, batch 256, one torch thread; modes timed round-robin
+symmetry mode, Bolt's dims, 2×256 networks, batch 256 (``--batch-size``; Bolt's default: 128), one torch thread; modes timed round-robin
 in one run and reported as ratios to plain SAC. Then end-to-end training env steps per second.
 
     python benchmarks/sac_update.py [--rounds 30] [--updates 10] [--env-steps 2000]   (0: updates only)
         [--update simultaneous]   (the default preset's update order, one thread; default: sac_update)
+        [--batch-size 128]        (Bolt's default batch since session 24; default: 256)
 """
 from __future__ import annotations
 
@@ -33,10 +34,10 @@ def update_fn(mode: str, sym, buffer: Replay, update: str = "sequential"):
     return lambda: step(agent, buffer.sample(), 0.995, 0.005, target_entropy, augment, sym_loss)
 
 
-def time_updates(rounds: int, updates: int, update: str = "sequential") -> dict[str, list[float]]:
+def time_updates(rounds: int, updates: int, update: str = "sequential", batch_size: int = 256) -> dict[str, list[float]]:
     sym = robot_symmetry(load_robot("bolt"))
     n, m = sym.obs_layout.size, sym.action_layout.size
-    buffer = Replay(100_000, 256, seed=0)
+    buffer = Replay(100_000, batch_size, seed=0)
     rng = np.random.default_rng(0)
     for _ in range(5_000):
         buffer.add(rng.normal(size=n), rng.uniform(-1, 1, m), rng.uniform(), rng.normal(size=n), rng.uniform() < 0.01)
@@ -80,12 +81,13 @@ def main() -> None:
     p.add_argument("--env-steps", type=int, default=2000)
     p.add_argument("--update", default="sequential", choices=["sequential", "simultaneous"],
                    help="update order: sac_update, or the default preset's simultaneous_sac_update (serial)")
+    p.add_argument("--batch-size", type=int, default=256)
     args = p.parse_args()
     torch.set_num_threads(1)
-    times = time_updates(args.rounds, args.updates, args.update)
+    times = time_updates(args.rounds, args.updates, args.update, args.batch_size)
     med = {mode: statistics.median(ts) for mode, ts in times.items()}
     low = {mode: min(ts) for mode, ts in times.items()}  # the least disturbed round: robust to other load
-    print(f"SAC update, Bolt dims, 2x256, batch 256, 1 thread; {args.rounds} rounds (median | fastest round)")
+    print(f"SAC update, Bolt dims, 2x256, batch {args.batch_size}, 1 thread; {args.rounds} rounds (median | fastest round)")
     for mode in times:
         print(f"  {mode:<26} {1e3 * med[mode]:7.2f} ms  {med[mode] / med['none']:5.2f}x plain   | "
               f"{1e3 * low[mode]:7.2f} ms  {low[mode] / low['none']:5.2f}x plain")
