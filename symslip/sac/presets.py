@@ -2,7 +2,8 @@
 ``default`` is the best combination measured with ``experiments/time_to_run.py`` and the gait
 instrument (README), with per-robot additions where the best measured differs between robots
 (``ROBOT_PRESETS``): with the SLIP bound Solo trots and Bolt runs on alternating legs.
-``session23`` is ``default`` as it was in sessions 13–23 (Bolt's batch 256, not 128); ``session12`` is ``default`` as it was in session 12, with `sac_update` (the actor step after the
+``session23`` is ``default`` as it was in sessions 13–23 (Bolt's batch 256, not 128);
+``session12`` is ``default`` as it was in session 12, with `sac_update` (the actor step after the
 critic step) and lr 3e-4; ``gait`` is session 11's, before the leg reward's lateral term joined it
 (the name sessions 9–10 trained Bolt's running seeds with); ``hop`` is ``default`` as it was before
 Bolt's running levers joined it (Bolt hops; the time-to-run table's earlier Bolt rows). These three
@@ -34,8 +35,8 @@ ROBOT_PRESETS: dict[str, dict[tuple[str, str], dict]] = {
     # the paper's SLIP stance (1.77 m·g asked for the whole stance, 1.65 available), so Bolt runs on
     # the feasible SLIP member, with rewards for the leg that carries the stance (its foot landing
     # under the CoM, as the planar SLIP's does: leg_lateral) and the swinging one.
-    # Bolt with SLIP since session 24: batches of 128 (each update ~0.8x the time end to end; Bolt's env
-    # steps to running about the same). Solo kept 256: with 128 its seeds 0-2 took 40-50k more env steps.
+    # Bolt with SLIP since session 24: batches of 128 (1.23x the env steps/s end to end; Bolt's env
+    # steps to running about the same). Solo kept 256: with 128 its seeds 0-2 took 15-50k more env steps.
     "default": {("solo", "slip"): _TROT, ("bolt", "slip"): {**_RUN_LATERAL, "batch_size": 128}},
     "gait": {("solo", "slip"): _TROT, ("bolt", "slip"): _RUN},
     "hop": {("solo", "slip"): _TROT},
