@@ -102,7 +102,7 @@ def learner_threads(config: SACConfig) -> int:
     if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]) > 0:
         return int(os.environ["OMP_NUM_THREADS"])
     reserved = 0 if config.affinity == "split" else config.env_workers
-    return max(1, len(os.sched_getaffinity(0)) - reserved)
+    return max(1, len(cores.allowed()) - reserved)
 
 
 def curriculum_epsilon(config: SACConfig, step: int) -> float | None:
@@ -374,9 +374,10 @@ class Trainer:
                 main_cores = cores.allowed()
                 first, second = cores.halves(main_cores)
                 cores.pin(first)
-                for proc in getattr(collector.envs, "procs", []):  # env workers in the actor step's idle time
-                    cores.pin(second, proc.pid)
-                    cores.idle_priority(proc.pid)
+                if isinstance(collector.envs, EnvWorkers):  # env workers in the actor step's idle time
+                    for proc in collector.envs.procs:
+                        cores.pin(second, proc.pid)
+                        cores.idle_priority(proc.pid)
             self.two_threads = TwoThreads(agent, second)  # the critic and actor steps on a thread each,
             learner //= 2                                 # each with half the cores for its kernels
         torch.set_num_threads(learner)  # the numbers do not depend on either, only the speed
