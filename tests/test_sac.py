@@ -1178,3 +1178,34 @@ def test_replay_state_holds_only_its_filled_rows_and_restores_exactly():
     for _ in range(3):
         a, b = original.sample(), copy.sample()
         assert all(torch.equal(a[k], b[k]) for k in a.keys())
+
+
+def test_adam_step_is_optimizer_step_bit_for_bit():
+    """`adam_step` (the fused kernel called without Optimizer.step's Python) moves the parameters and
+    the optimizer state exactly as ``opt.step()``: from the first step (which creates the state), over
+    steps where a parameter has no gradient, and after a state dict is loaded; other optimizers fall back."""
+    from symslip.sac.adam import adam_step, fast_path, zero_grad
+
+    def make():
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 2))
+        return net, torch.optim.Adam(net.parameters(), lr=1e-2, betas=(0.5, 0.999), fused=True)
+
+    (net_a, opt_a), (net_b, opt_b) = make(), make()
+    assert fast_path(opt_a) and not fast_path(torch.optim.SGD(net_a.parameters(), lr=0.1))
+    x = torch.randn(16, 5, generator=torch.Generator().manual_seed(1))
+    for k in range(6):
+        for net, opt, step in ((net_a, opt_a, lambda o: o.step()), (net_b, opt_b, adam_step)):
+            zero_grad(opt)
+            assert all(p.grad is None for p in net.parameters())
+            out = net(x)
+            loss = out[:, 0].square().mean() if k == 3 else out.square().mean() + out.sum()  # k = 3: one bias no grad
+            loss.backward(inputs=list(net.parameters())[:3] if k == 3 else None)
+            step(opt)
+        for pa, pb in zip(net_a.parameters(), net_b.parameters()):
+            assert torch.equal(pa, pb)
+        if k == 2:  # a reloaded state (new tensors) is read, not a stale copy
+            opt_b.load_state_dict(copy.deepcopy(opt_a.state_dict()))
+    sa, sb = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
+    assert sa.keys() == sb.keys() and all(torch.equal(sa[i][k], sb[i][k]) for i in sa for k in sa[i])
+    assert float(sa[0]["step"]) == 6 and float(sa[3]["step"]) == 5

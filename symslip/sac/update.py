@@ -17,6 +17,7 @@ from torch import Tensor, nn
 from torchrl.modules import TanhNormal
 
 from symslip.nets.ensemble import CriticEnsemble
+from symslip.sac.adam import adam_step, zero_grad
 from symslip.sac.cores import pin as cores_pin
 
 ActorRegulariser = Callable[[nn.Module, Tensor, Tensor, Tensor], Tensor]
@@ -141,9 +142,9 @@ def critic_batch(batch: TensorDict, augment: Callable[[TensorDict], TensorDict] 
 
 
 def _step(opt: torch.optim.Optimizer, loss: Tensor, params: list[Tensor] | None = None) -> None:
-    opt.zero_grad(set_to_none=True)
+    zero_grad(opt)
     loss.backward(inputs=params)
-    opt.step()
+    adam_step(opt)  # opt.step(), bit for bit, without its Python
 
 
 def sac_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,

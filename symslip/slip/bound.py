@@ -49,9 +49,7 @@ class _Bound:
         self._scale(epsilon)
 
     def _scale(self, epsilon: float) -> None:
-        self.epsilon = epsilon
-        self._rho = epsilon * self._unit_rho
-        self._rho.flags.writeable = False
+        self.epsilon = epsilon  # ρ is formed where it is read: a curriculum changes ε at every collector step
 
     def with_epsilon(self, epsilon: float | None) -> _Bound:
         """The same bound at another ε (None: the kind's default), sharing this one's centre and
@@ -68,8 +66,8 @@ class _Bound:
         return epsilon
 
     def rho(self, step: int) -> np.ndarray:
-        """Half-widths ρ(k) (6,) in the order of DIMS (read-only view)."""
-        return self._rho[self.reference.check_step(step)]
+        """Half-widths ρ(k) (6,) in the order of DIMS."""
+        return self.epsilon * self._unit_rho[self.reference.check_step(step)]
 
     def centre(self, step: int) -> np.ndarray:
         """Centre c(k) (6,) (read-only view)."""
@@ -78,7 +76,7 @@ class _Bound:
     def check(self, s_G: np.ndarray, step: int) -> BoundCheck:
         """Is the CoM state s_G = [x, y, z, ẋ, ẏ, ż] inside at control step ``step``?"""
         self.reference.check_step(step)
-        ok = np.abs(np.subtract(s_G, self._centre[step])) < self._rho[step]
+        ok = np.abs(np.subtract(s_G, self._centre[step])) < self.epsilon * self._unit_rho[step]
         if ok.all():
             return _INSIDE
         return BoundCheck(False, tuple(d for d, o in zip(DIMS, ok.tolist()) if not o))
@@ -89,7 +87,7 @@ class _Bound:
         outside = (steps < 0) | (steps >= self.reference.n_steps)
         if outside.any():
             self.reference.check_step(int(steps[outside].flat[0]))
-        return np.all(np.abs(np.asarray(states) - self._centre[steps]) < self._rho[steps], axis=-1)
+        return np.all(np.abs(np.asarray(states) - self._centre[steps]) < self.epsilon * self._unit_rho[steps], axis=-1)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(epsilon={self.epsilon:g}, speed={self.reference.speed:g})"
