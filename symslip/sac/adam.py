@@ -1,7 +1,9 @@
 """Adam's step without `torch.optim.Optimizer.step`'s Python: the update's three small optimizers
-(actor, twin critics, α; a handful of tensors each) spend ~0.25 ms a call in that wrapper here, against
-~0.04 ms in the fused kernel itself. `adam_step` calls the same kernel on the same tensors, so the
-numbers and the optimizer's ``state_dict`` are those of ``opt.step()`` bit for bit (tested)."""
+(actor, twin critics, α; a handful of tensors each) spend about as long in that wrapper as in the
+fused kernel (one step of the actor's tensors alone: 0.07 ms by ``opt.step()``, 0.04 ms here; the
+default update 0.90× its time on one thread, 0.93× on two: ``benchmarks/adam_step.py``). `adam_step`
+calls the same kernel on the same tensors, so the numbers and the optimizer's ``state_dict`` are
+those of ``opt.step()`` bit for bit (tested)."""
 from __future__ import annotations
 
 import torch
