@@ -720,7 +720,7 @@ def test_presets_and_bad_values_are_named():
              default.swing_reward, default.leg_lateral) == ("feasible", "legs", True, 0.5, 0.03, 0.5, True))
     solo = preset_config("default", robot="solo")
     assert (solo.clock, solo.stance_bound) == ("legs", True) and solo.n_step == 3  # Solo trots
-    assert (solo.reference, solo.leg_reward, solo.swing_reward, solo.leg_lateral) == ("paper", 0.0, 0.0, False)
+    assert (solo.reference, solo.leg_reward, solo.swing_reward, solo.leg_lateral) == ("paper", 0.5, 0.0, False)
     assert not preset_config("default", robot="solo", stance_bound=False).stance_bound  # fields win
     assert preset_config("paper", robot="solo").clock == "none"
     for robot in ("bolt", "solo"):  # no SLIP stance to keep
@@ -742,7 +742,7 @@ def test_presets_and_bad_values_are_named():
         default, seed=0, reference="paper", clock="none", stance_bound=False, leg_reward=0.0, leg_clearance=0.0,
         swing_reward=0.0, leg_lateral=False)
     assert preset_config("default-no-gait-levers", robot="solo") == dataclasses.replace(
-        solo, preset="default-no-gait-levers", clock="none", stance_bound=False)
+        solo, preset="default-no-gait-levers", clock="none", stance_bound=False, leg_reward=0.0)
     with pytest.raises(ValueError, match="unknown preset 'fast'; valid presets: 'paper', 'default', "
                                          "'default-batch256', 'default-no-gait-levers', 'robust'"):
         preset_config("fast")

@@ -63,8 +63,9 @@ LAYERS: dict[str, tuple[str, ...]] = {"paper": (), "default": ("gait levers", "r
 _TROT = {"clock": "legs", "stance_bound": True}
 GAIT_LEVERS: dict[str, dict] = {
     # A trot: the gait clock and the stance bound keep the card's diagonal pairs alternating in the SLIP
-    # stances (Solo trots with them).
-    "trot": _TROT,
+    # stances, and the leg reward pays the carrying pair's feet for tracking the SLIP leg (Solo: 3 of 3
+    # seeds where it took 2 of 3 without it; Unitree Go1: 2 of 2 where seed 0 held at ~80 steps).
+    "trot": {**_TROT, "leg_reward": 0.5},
     # A run: one leg cannot carry the paper's SLIP stance (Bolt: 1.77 m·g asked for the whole stance,
     # 1.65 available), so the robot runs on the feasible SLIP member, with rewards for the leg that
     # carries the stance (its foot landing under the CoM, as the planar SLIP's does: leg_lateral) and
