@@ -1,4 +1,5 @@
-"""k critics of one architecture evaluated as one batched network (SAC's twin critics and targets).
+"""k networks of one architecture evaluated as one batched network: SAC's twin critics and targets
+(`CriticEnsemble`), and the actors of several seeds trained together (`ActorEnsemble`).
 
 `CriticEnsemble` stacks the parameters of k `QCritic`s (plain `MLPCritic`s or `InvariantCritic`s,
 with or without LayerNorm) along a new leading dimension and evaluates all k on one input with one
@@ -24,7 +25,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from symslip.nets.equivariant import EquivariantLinear, RegularLinear
-from symslip.nets.mlp import QCritic
+from symslip.nets.mlp import LOG_STD_MAX, LOG_STD_MIN, GaussianActor, QCritic
 from symslip.nets.norm import BatchRenorm
 
 
@@ -181,27 +182,25 @@ def _stack_layer(members: Sequence[nn.Module]) -> nn.Module:
     return StackedMembers(members)
 
 
-class CriticEnsemble(nn.Module):
-    """k critics (`QCritic`, same architecture) as one network: (obs, act) -> Q of shape (k, batch).
+class Ensemble(nn.Module):
+    """k members of one architecture, each a module whose ``net`` is an nn.Sequential, as one network:
+    ``net`` holds the members' layers stacked (`_stack_layer`). Built from the members (their current
+    weights are copied in); `unstack()` gives them back. Subclasses define ``forward``."""
 
-    Built from the members (their current weights are copied in); `unstack()` gives them back.
-    """
+    member_type: type = nn.Module
 
-    def __init__(self, critics: Sequence[QCritic]) -> None:
+    def __init__(self, members: Sequence[nn.Module]) -> None:
         super().__init__()
-        if len(critics) < 1 or not all(isinstance(c, QCritic) for c in critics):
-            raise TypeError("CriticEnsemble needs one or more QCritic members")
-        first = critics[0]
-        if any(len(c.net) != len(first.net) for c in critics):
+        name = type(self).__name__
+        if len(members) < 1 or not all(isinstance(m, self.member_type) for m in members):
+            raise TypeError(f"{name} needs one or more {self.member_type.__name__} members")
+        first = members[0]
+        if any(len(m.net) != len(first.net) for m in members):
             raise TypeError("ensemble members have different numbers of layers")
-        self.k, self.obs_dim, self.act_dim, self.hidden = len(critics), first.obs_dim, first.act_dim, first.hidden
-        self.net = nn.Sequential(*(_stack_layer(layers) for layers in zip(*(c.net for c in critics))))
+        self.k, self.obs_dim, self.act_dim, self.hidden = len(members), first.obs_dim, first.act_dim, first.hidden
+        self.net = nn.Sequential(*(_stack_layer(layers) for layers in zip(*(m.net for m in members))))
         # a member-shaped template for unstack(); kept in a list so it is no submodule
         self._template = [copy.deepcopy(first).requires_grad_(False)]
-
-    def forward(self, obs: Tensor, act: Tensor) -> Tensor:
-        """obs (batch, obs_dim), act (batch, act_dim), the same for every member -> (k, batch)."""
-        return self.net(torch.cat([obs, act], dim=-1)).squeeze(-1)
 
     # --- conversion to and from the k members ---------------------------------------------------
 
@@ -254,7 +253,7 @@ class CriticEnsemble(nn.Module):
         """The members' parameter names, in their `named_parameters()` order."""
         return [name for name, _ in self._template[0].named_parameters()]
 
-    def unstack(self) -> list[QCritic]:
+    def unstack(self) -> list[nn.Module]:
         """The k members as separate critics, with copies of the current weights."""
         members = []
         for state in self.unstack_state_dicts():
@@ -266,3 +265,26 @@ class CriticEnsemble(nn.Module):
     def _apply(self, fn, recurse=True):  # keep the template on the ensemble's device and dtype
         self._template[0]._apply(fn, recurse)
         return super()._apply(fn, recurse)
+
+
+class CriticEnsemble(Ensemble):
+    """k critics (`QCritic`, same architecture) as one network: (obs, act) -> Q of shape (k, batch)."""
+
+    member_type = QCritic
+
+    def forward(self, obs: Tensor, act: Tensor) -> Tensor:
+        """obs (batch, obs_dim), act (batch, act_dim), the same for every member, or (k, batch, ·)
+        one batch per member -> (k, batch)."""
+        return self.net(torch.cat([obs, act], dim=-1)).squeeze(-1)
+
+
+class ActorEnsemble(Ensemble):
+    """k Gaussian actors (`GaussianActor`, same architecture) as one network:
+    obs -> (mean, log_std), each (k, batch, act_dim); log_std clamped as the members clamp it."""
+
+    member_type = GaussianActor
+
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """obs (batch, obs_dim), the same for every member, or (k, batch, obs_dim)."""
+        mean, log_std = self.net(obs).split(self.act_dim, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)

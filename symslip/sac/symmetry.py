@@ -27,7 +27,8 @@ class SymmetryLoss:
     """L_sym = w · Σ_g E_s[ ‖μ(s) − ρ_A(g)μ(ρ_S(g)⁻¹s)‖ + ‖σ(s) − |ρ_A(g)|σ(ρ_S(g)⁻¹s)‖ ].
 
     Called with the actor's own (mean, log_std) at ``obs`` so that only the mirrored states need
-    a forward pass; the identity term is zero and skipped. Gradients flow through both sides.
+    a forward pass; the identity term is zero and skipped. Gradients flow through both sides. For
+    obs (N, B, ·) of N seeds' actors (an `ActorEnsemble`) it is each seed's L_sym, shape (N,).
     """
 
     def __init__(self, symmetry: Symmetry, weight: float = 1.0) -> None:
@@ -38,13 +39,14 @@ class SymmetryLoss:
         sym, k = self.symmetry, len(self.others)
         if k == 0:
             return mean.new_zeros(())
-        m_mean, m_log_std = actor(torch.cat([sym.mirror_obs(obs, ~g) for g in self.others]))
+        m_mean, m_log_std = actor(torch.cat([sym.mirror_obs(obs, ~g) for g in self.others], -2))
         m_std = m_log_std.exp()
-        target_mean = torch.cat([sym.mirror_action(m, g) for m, g in zip(m_mean.chunk(k), self.others)])
-        target_std = torch.cat([sym.mirror_std(s, g) for s, g in zip(m_std.chunk(k), self.others)])
-        err = torch.linalg.vector_norm(mean.repeat(k, 1) - target_mean, dim=-1) \
-            + torch.linalg.vector_norm(log_std.exp().repeat(k, 1) - target_std, dim=-1)
-        return self.weight * err.sum() / obs.shape[0]
+        target_mean = torch.cat([sym.mirror_action(m, g) for m, g in zip(m_mean.chunk(k, -2), self.others)], -2)
+        target_std = torch.cat([sym.mirror_std(s, g) for s, g in zip(m_std.chunk(k, -2), self.others)], -2)
+        repeat = (1,) * (obs.dim() - 2) + (k, 1)
+        err = torch.linalg.vector_norm(mean.repeat(repeat) - target_mean, dim=-1) \
+            + torch.linalg.vector_norm(log_std.exp().repeat(repeat) - target_std, dim=-1)
+        return self.weight * err.sum(-1) / obs.shape[-2]
 
 
 class Augment:
