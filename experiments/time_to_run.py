@@ -8,7 +8,9 @@ transport and forward speed.
     .venv/bin/python experiments/time_to_run.py --quick          # a 2-minute smoke run of the instrument
 
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
-at a time, one per core: wall-clock figures then compare only within one invocation). Re-running the
+at a time, one per core: wall-clock figures then compare only within one invocation); ``--batch``
+trains each variant's seeds in one process with one batched update (:mod:`symslip.sac.seed_batch`),
+each seed's wall-clock then the batch's. Re-running the
 same command resumes unfinished runs and skips finished ones; SIGTERM or Ctrl-C stops the runs in
 training (SIGTERM to each; rerun, it resumes from its last periodic checkpoint) and starts no more. Writes ``OUT/summary.json``,
 ``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
@@ -64,6 +66,34 @@ def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
         cmd += ["--set", f"{key}={json.dumps(value)}"]
     run.parent.mkdir(parents=True, exist_ok=True)
     with open(run.with_suffix(".log"), "a") as log, _lock:
+        if _stopping.is_set():
+            return
+        child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _children.add(child)
+    try:
+        code = child.wait()
+    finally:
+        with _lock:
+            _children.discard(child)
+    if code and not _stopping.is_set():
+        raise subprocess.CalledProcessError(code, cmd)
+
+
+def train_batch(runs: list[Path], preset: str, fields: list[dict], common: dict) -> None:
+    """Start (or resume) the seeds ``runs`` of one variant in one process (``symslip train --seeds``)."""
+    if all((run / "policy.pt").is_file() for run in runs):
+        return
+    out = runs[0].parent
+    started = [(run / "checkpoints" / "latest").is_file() for run in runs]
+    if any(started) and not all(started):
+        raise ValueError(f"{out}: some seeds of the batch have started and some have not; resume or remove them")
+    seeds = ",".join(str(f["seed"]) for f in fields)
+    cmd = [SYMSLIP, "train", "--no-progress"]
+    cmd += ["--resume", str(out)] if all(started) else ["--preset", preset, "--seeds", seeds, "--out", str(out)]
+    for key, value in {**common, **{k: v for k, v in fields[0].items() if k != "seed"}}.items():
+        cmd += ["--set", f"{key}={json.dumps(value)}"]
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "batch.log", "a") as log, _lock:
         if _stopping.is_set():
             return
         child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
@@ -275,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=5_000_000, help="env-step cap per run")
     p.add_argument("--eval-interval", type=int, default=5000)
     p.add_argument("--jobs", type=int, default=1, help="runs trained at the same time")
+    p.add_argument("--batch", action="store_true",
+                   help="train each variant's seeds in one process with one batched update (symslip train --seeds)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per run (default: this machine's cores divided among the jobs)")
     p.add_argument("--final-episodes", type=int, default=5)
@@ -297,7 +329,13 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _interrupt)
         pool = ThreadPoolExecutor(args.jobs)
         try:
-            for future in [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]:
+            if args.batch:
+                futures = [pool.submit(train_batch, [jobs[i][0] for i in group], jobs[group[0]][1],
+                                       [jobs[i][2] for i in group], common)
+                           for group in np.array_split(np.arange(len(jobs)), len(variants))]
+            else:
+                futures = [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]
+            for future in futures:
                 future.result()
         except KeyboardInterrupt:
             pool.shutdown(wait=False, cancel_futures=True)

@@ -341,10 +341,49 @@ def print_config(config, sources: dict[str, str]) -> None:
         print(f"{key:<20} {json.dumps(value, separators=(',', ':')):<28} {sources[key]}")
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``0-4`` or ``0,1,2`` (or both: ``0-2,7``) -> the seeds; ValueError naming a bad item."""
+    seeds: list[int] = []
+    for item in text.split(","):
+        first, dash, last = item.strip().partition("-")
+        if not first.isdigit() or (dash and not last.isdigit()):
+            raise ValueError(f"--seeds {text}: {item!r} is no seed or range (e.g. 0-4 or 0,1,2)")
+        seeds += list(range(int(first), int(last) + 1)) if dash else [int(first)]
+    if len(set(seeds)) != len(seeds) or not seeds:
+        raise ValueError(f"--seeds {text}: the seeds must be distinct")
+    return seeds
+
+
+def _stop_on_sigterm() -> None:
+    import signal
+
+    def stop(signum, frame):  # a job killed with SIGTERM (kill, schedulers) stops as Ctrl-C does
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
+
+
+def _train_batch(config, seeds: list[int], out: Path, resume: bool, progress: bool) -> int:
+    """``symslip train --seeds``: the seeds in one process (:mod:`symslip.sac.seed_batch`), OUT/seed<s>."""
+    from symslip.analysis.curves import plot_curves
+    from symslip.sac.seed_batch import train_seeds
+
+    _stop_on_sigterm()
+    try:
+        batch = train_seeds(config, seeds, out, resume=resume, progress=progress)
+    except KeyboardInterrupt:
+        print(f"\nsymslip train: interrupted; continue with `symslip train --resume {out}` "
+              f"(each seed from its latest checkpoint)", file=sys.stderr)
+        return 130
+    for trainer, reason in zip(batch.trainers, batch.stop_reasons):
+        if reason != "diverged":
+            plot_curves(trainer.run_dir / "metrics.csv", trainer.run_dir / "curves.png")
+        print(f"seed {trainer.config.seed}: {reason} at {trainer.step} steps -> {trainer.run_dir}")
+    return 1 if "diverged" in batch.stop_reasons else 0
+
+
 def cmd_train(args) -> int:
     """Train symmetric SAC (or continue a run with --resume DIR)."""
     import logging
-    import signal
 
     import torch
 
@@ -361,6 +400,14 @@ def cmd_train(args) -> int:
     if args.preset is not None and args.config is not None:
         raise ValueError("train: give --preset or --config, not both")
     run_dir = args.resume if args.resume is not None else args.out
+    if args.seeds is not None and (args.seed is not None or args.resume is not None):
+        raise ValueError("train: --seeds trains a new batch of seeds; give neither --seed nor --resume with it "
+                         "(a batch folder resumes with --resume DIR alone)")
+    batch_dirs = sorted(args.resume.glob("seed*/config.json")) if args.resume is not None else []
+    if args.resume is not None and not (args.resume / "config.json").exists() and batch_dirs:
+        base = SACConfig.from_dict({**load_run_config(batch_dirs[0].parent).to_dict(), **given})
+        return _train_batch(base, [load_run_config(p.parent).seed for p in batch_dirs], args.resume, True,
+                            not args.no_progress)
     if args.resume is not None or args.config is not None:
         path = args.resume if args.resume is not None else args.config
         if args.resume is None and not path.exists():
@@ -377,9 +424,9 @@ def cmd_train(args) -> int:
     if run_dir is None:
         raise ValueError("train: give --out DIR for a new run, or --resume DIR to continue one")
 
-    def stop(signum, frame):  # a job killed with SIGTERM (kill, schedulers) stops as Ctrl-C does
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, stop)
+    if args.seeds is not None:
+        return _train_batch(config, parse_seeds(args.seeds), run_dir, False, not args.no_progress)
+    _stop_on_sigterm()
     try:
         trainer = train(config, run_dir, resume=args.resume is not None, progress=not args.no_progress)
     except TrainingDiverged as exc:
@@ -535,6 +582,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--symmetry", help="none, loss, augment, equivariant or a '+'-combination (default: the preset's; paper none, default equivariant)")
     t.add_argument("--steps", type=int, help="total env steps (default 1000000)")
     t.add_argument("--seed", type=int, help="random seed (default 0)")
+    t.add_argument("--seeds", metavar="LIST",
+                   help="train several seeds in one process with one batched update (e.g. 0-4 or 0,2,5), seed S in "
+                        "OUT/seedS, each folder a single run's; --resume OUT continues the batch")
     t.add_argument("--preset", metavar="|".join(PRESETS),
                    help=f"whole configuration to start from (default {DEFAULT_PRESET}): "
                         + "; ".join(f"{name}: {text}" for name, text in PRESET_HELP.items()))

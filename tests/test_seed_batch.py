@@ -167,3 +167,15 @@ def test_a_seed_batch_names_what_it_cannot_batch(tmp_path):
                   env_fn=toy_env())
     with pytest.raises(ValueError, match="seeds must be distinct"):
         seed_configs(_config(), [1, 1])
+
+
+def test_cli_seeds_parse_and_bad_input_is_named(tmp_path, capsys):
+    from symslip.cli import main as cli, parse_seeds
+
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4] and parse_seeds("0-2,7") == [0, 1, 2, 7] and parse_seeds("5") == [5]
+    for bad, message in (("0-x", "'0-x' is no seed or range"), ("1,1", "the seeds must be distinct")):
+        assert cli(["train", "--seeds", bad, "--out", str(tmp_path / "b")]) == 2
+        assert message in capsys.readouterr().err
+    assert cli(["train", "--seeds", "0-1", "--seed", "3", "--out", str(tmp_path / "b")]) == 2
+    assert "give neither --seed nor --resume" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
