@@ -1,6 +1,8 @@
 """The paper's experiment grid, run as Ray Tune trials: locally by default, on a cluster with --address.
 
-Grid: bound {slip, const} × symmetry {none, loss+augment, equivariant} × speeds × seeds. Every
+Grid: bound {slip, const} × symmetry {none, loss+augment, equivariant} × speeds × seeds. With
+``--seeds-per-trial K`` a Ray trial (one CPU) trains K seeds of one configuration in one process with
+one batched update; each seed still has its own trial folder. Every
 trial trains into ``OUT/trials/<name>/``, an ordinary ``symslip train`` folder (so ``symslip eval``
 works on it), until its env-step cap (``--steps``), its training wall-clock budget (``--budget-s``)
 or a periodic deterministic evaluation of mean length ``--stop-eval-length``, whichever comes
@@ -102,18 +104,68 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
     return metrics
 
 
+def run_trials_batched(specs: list[dict], node_id: str | None = None) -> dict:
+    """Train the trials ``specs`` (one configuration, seeds apart) in one process with one batched
+    update (:class:`symslip.sac.seed_batch.SeedBatch`), each into its own trial folder, then record
+    and evaluate each as :func:`run_trial` does; returns {trial name: evaluation metrics}."""
+    import torch
+
+    from symslip.analysis.curves import eval_rows
+    from symslip.sac.checkpoint import latest_checkpoint
+    from symslip.sac.seed_batch import SeedBatch
+
+    torch.set_num_threads(1)
+    dirs = [Path(spec["out"]) / "trials" / trial_name(**spec["trial"]) for spec in specs]
+    todo = [k for k, d in enumerate(dirs) if not (d / TRIAL_RECORD).is_file()]
+    if todo:
+        starts = {k: latest_checkpoint(dirs[k]) for k in todo}
+        batch = SeedBatch([trial_config(specs[k]) for k in todo], [dirs[k] for k in todo], resume=True)
+        first = [t.step for t in batch.trainers]
+        batch.run(progress=False)
+        for k, trainer, start in zip(todo, batch.trainers, first):
+            if trainer.stop_reason == "diverged":
+                raise RuntimeError(f"{dirs[k].name} diverged at step {trainer.step} (non-finite loss)")
+            evals = eval_rows(dirs[k])["length"].tolist()
+            config = trainer.config
+            _write_json(dirs[k] / TRIAL_RECORD, {
+                "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
+                "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
+                "stop_eval_length": config.stop_eval_length, "last_eval_length": evals[-1] if evals else None,
+                "best_eval_length": max(evals, default=None),
+                "resumed_from_step": start if starts[k] is not None else None, "seeds_in_process": len(todo),
+                "node_id": node_id, "hostname": socket.gethostname(), "pid": os.getpid()})
+    return {d.name: run_trial(spec, node_id) for d, spec in zip(dirs, specs)}  # each trained: evaluated only
+
+
 def _tune_trainable(config: dict):
     import ray
     from ray import tune
 
-    spec = config["spec"]
+    specs = config["spec"] if isinstance(config["spec"], list) else [config["spec"]]
+    node = ray.get_runtime_context().get_node_id()
     try:
-        tune.report(run_trial(spec, node_id=ray.get_runtime_context().get_node_id()))
+        if len(specs) == 1:
+            tune.report(run_trial(specs[0], node_id=node))
+        else:
+            tune.report({"trials": run_trials_batched(specs, node_id=node)})
     except Exception:
-        err = Path(spec["out"]) / "trials" / trial_name(**spec["trial"]) / "error.txt"
-        err.parent.mkdir(parents=True, exist_ok=True)
-        err.write_text(traceback.format_exc())
+        for spec in specs:
+            err = Path(spec["out"]) / "trials" / trial_name(**spec["trial"]) / "error.txt"
+            err.parent.mkdir(parents=True, exist_ok=True)
+            err.write_text(traceback.format_exc())
         raise
+
+
+def batched(specs: list[dict], seeds_per_trial: int) -> list[dict | list[dict]]:
+    """The Ray trials of ``specs``: one spec each, or with ``seeds_per_trial`` > 1 lists of up to that
+    many specs that differ only in their seed (one process each, one batched update)."""
+    if seeds_per_trial <= 1:
+        return specs
+    groups: dict[tuple, list[dict]] = {}
+    for spec in specs:
+        key = tuple(sorted((k, v) for k, v in spec["trial"].items() if k != "seed"))
+        groups.setdefault(key, []).append(spec)
+    return [group[i:i + seeds_per_trial] for group in groups.values() for i in range(0, len(group), seeds_per_trial)]
 
 
 @contextmanager
@@ -159,11 +211,13 @@ def ray_session(address: str | None = None, cpus: int | None = None) -> Iterator
 
 
 def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None = None, cpus: int | None = None,
-             eval_episodes: int = 3, max_failures: int = 1, command: str | None = None) -> dict:
+             eval_episodes: int = 3, max_failures: int = 1, command: str | None = None,
+             seeds_per_trial: int = 1) -> dict:
     """Run all trials through Ray Tune; returns {"completed": [...], "failed": {name: error},
     "ended": {name: steps|budget|reached}, "wall_time_s": ...}. ``command`` (the command line) is
     appended to OUT/grid.json's ``commands``, and its trials to the ``trials`` listed there. A bad
-    override raises ValueError before Ray starts."""
+    override raises ValueError before Ray starts. ``seeds_per_trial`` > 1: each Ray trial (one CPU)
+    trains that many seeds of one configuration in one process (:func:`run_trials_batched`)."""
     out = Path(out).resolve()
     specs = [{"trial": t, "overrides": overrides, "out": str(out), "eval_episodes": eval_episodes} for t in trials]
     for spec in specs:
@@ -175,7 +229,7 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
     with ray_session(address, cpus):
         tuner = tune.Tuner(
             tune.with_resources(_tune_trainable, {"cpu": 1}),
-            param_space={"spec": tune.grid_search(specs)},
+            param_space={"spec": tune.grid_search(batched(specs, seeds_per_trial))},
             tune_config=tune.TuneConfig(num_samples=1),
             run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
                                       failure_config=tune.FailureConfig(max_failures=max_failures)),
@@ -183,12 +237,14 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
         results = tuner.fit()
     completed, failed, ended = [], {}, {}
     for res in results:
-        name = trial_name(**res.config["spec"]["trial"])
-        if res.error is not None:
-            failed[name] = str(res.error).splitlines()[-1] if str(res.error) else repr(res.error)
-        else:
-            completed.append(name)
-            ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]
+        group = res.config["spec"] if isinstance(res.config["spec"], list) else [res.config["spec"]]
+        for spec in group:
+            name = trial_name(**spec["trial"])
+            if res.error is not None:
+                failed[name] = str(res.error).splitlines()[-1] if str(res.error) else repr(res.error)
+            else:
+                completed.append(name)
+                ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]
     summary = {"completed": sorted(completed), "failed": failed, "ended": dict(sorted(ended.items())),
                "wall_time_s": time.time() - started}
     with _locked(out):
@@ -284,6 +340,9 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
                          "with the cluster's token, RAY_AUTH_MODE=token")
     ap.add_argument("--cpus", type=_number(int, 0, True), default=None,
                     help="local CPUs for parallel trials (default: all)")
+    ap.add_argument("--seeds-per-trial", type=_number(int, 0, True), default=1,
+                    help="seeds of one configuration trained in one process (one Ray trial, one CPU) with one "
+                         "batched update (default 1: a process per seed)")
     args = ap.parse_args(argv)
     if args.stop_eval_length and not args.eval_interval:
         ap.error(f"--stop-eval-length {args.stop_eval_length} needs evaluations: give --eval-interval > 0 "
@@ -305,7 +364,7 @@ def main(robot: str, speeds: tuple[float, ...], argv: list[str] | None = None) -
     command = shlex.join([sys.argv[0], *(sys.argv[1:] if argv is None else argv)])
     try:
         summary = run_grid(trials, args.out, overrides, address=args.address, cpus=args.cpus,
-                           eval_episodes=args.eval_episodes, command=command)
+                           eval_episodes=args.eval_episodes, command=command, seeds_per_trial=args.seeds_per_trial)
     except (ValueError, ClusterError) as exc:
         ap.error(str(exc).splitlines()[0])
     ended = Counter(summary["ended"].values())

@@ -62,6 +62,34 @@ def test_grid_is_the_papers():
     assert {t["bound"] for t in trials} == {"slip", "const"}
 
 
+def test_seeds_per_trial_groups_the_seeds_of_one_configuration():
+    grid = load_grid()
+    specs = [{"trial": t} for t in grid.grid("bolt", [1.05], seeds=range(5))]
+    groups = grid.batched(specs, 2)
+    assert grid.batched(specs, 1) == specs and len(groups) == 2 * 3 * 3  # 5 seeds -> 2 + 2 + 1 per config
+    for group in groups:
+        assert len({tuple(sorted((k, v) for k, v in g["trial"].items() if k != "seed")) for g in group}) == 1
+    assert sorted(g["trial"]["seed"] for group in groups for g in group
+                  if (g["trial"]["bound"], g["trial"]["symmetry"]) == ("slip", "none")) == [0, 1, 2, 3, 4]
+
+
+@pytest.mark.xdist_group("ray")
+def test_a_grid_trial_trains_several_seeds_in_one_process(tmp_path):
+    grid = load_grid()
+    trials = [dict(robot="bolt", speed=1.05, bound="slip", symmetry="equivariant", seed=s) for s in (0, 1)]
+    trials.append(dict(robot="bolt", speed=1.05, bound="const", symmetry="none", seed=0))
+    overrides = {**TINY, "eval_interval": 100, "stop_eval_length": 0}
+    summary = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, seeds_per_trial=2)
+    names = sorted(grid.trial_name(**t) for t in trials)
+    assert summary["failed"] == {} and summary["completed"] == names and set(summary["ended"].values()) == {"steps"}
+    for name in names:
+        record = json.loads((tmp_path / "trials" / name / "trial.json").read_text())
+        assert record["seeds_in_process" if "slip" in name else "ended"] == (2 if "slip" in name else "steps")
+        assert json.loads((tmp_path / "trials" / name / "eval.json").read_text())["episode_length"] > 0
+    pids = {json.loads((tmp_path / "trials" / n / "trial.json").read_text())["pid"] for n in names if "slip" in n}
+    assert len(pids) == 1  # the two SLIP seeds trained in one process
+
+
 @pytest.mark.xdist_group("ray")  # one Ray test at a time: each starts its own cluster
 def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
     grid, collect = load_grid(), load_experiment("collect_results")
