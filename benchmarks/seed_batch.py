@@ -11,7 +11,7 @@
    and for the batch; the batch's speedup in env steps per second of all its seeds.
 
     python benchmarks/seed_batch.py [--seeds 1,2,5,10] [--rounds 20] [--env-steps 8000] [--threads 1]
-                                    [--batch-seeds 5]
+                                    [--batch-seeds 5] [--device cuda]   (on a GPU: seed-updates per second)
 
 Wall-clock figures compare only side by side in one run; the load average is printed.
 """
@@ -49,21 +49,28 @@ def matmul_gflops(shape: tuple[int, ...], reps: int = 50) -> float:
     return 2 * (b[0] if b else 1) * m * k * n * reps / (time.perf_counter() - t) / 1e9
 
 
-def update_costs(seeds: list[int], rounds: int) -> None:
+def update_costs(seeds: list[int], rounds: int, device: str = "cpu") -> None:
     cfg, sym, replay = default_preset_setup()
     m = sym.action_layout.size
     hp = (cfg.gamma, cfg.tau, -float(m))
-    solo = SACAgent(*make_networks(sym, True, cfg.hidden, cfg.critic_norm), lr=cfg.lr)
-    fns = {"1 seed, simultaneous_sac_update": lambda: simultaneous_sac_update(solo, replay.sample(), *hp)}
+    solo = SACAgent(*make_networks(sym, True, cfg.hidden, cfg.critic_norm), lr=cfg.lr, device=device)
+    sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
+
+    def one() -> None:
+        simultaneous_sac_update(solo, replay.sample().to(device), *hp)
+        sync()
+    fns = {"1 seed, simultaneous_sac_update": one}
     flops = {}
     for n in seeds:
-        agent = BatchedAgent([SACAgent(*make_networks(sym, True, cfg.hidden, cfg.critic_norm), lr=cfg.lr)
-                              for _ in range(n)], cfg.lr)
+        agent = BatchedAgent([SACAgent(*make_networks(sym, True, cfg.hidden, cfg.critic_norm), lr=cfg.lr,
+                                       device=device) for _ in range(n)], cfg.lr)
 
         def batched(a=agent, n=n) -> None:
-            batch = torch.stack([replay.sample() for _ in range(n)])
-            noise = (torch.randn(n, batch.batch_size[1], m), torch.randn(n, batch.batch_size[1], m))
+            batch = torch.stack([replay.sample() for _ in range(n)]).to(device)
+            rows = batch.batch_size[1]
+            noise = (torch.randn(n, rows, m, device=device), torch.randn(n, rows, m, device=device))
             batched_sac_update(a, batch, batch, noise, *hp)
+            sync()
         name = f"{n} seeds, batched_sac_update"
         fns[name] = batched
         for _ in range(3):
@@ -77,7 +84,7 @@ def update_costs(seeds: list[int], rounds: int) -> None:
     times = {k: statistics.median(v) for k, v in interleaved_times(fns, rounds, 5).items()}
     base = times["1 seed, simultaneous_sac_update"]
     width = max(map(len, fns))
-    print(f"1. one update, preset 'default' ({cfg.robot}: obs {sym.obs_layout.size}, action {m}, hidden "
+    print(f"1. one update on {device}, preset 'default' ({cfg.robot}: obs {sym.obs_layout.size}, action {m}, hidden "
           f"{list(cfg.hidden)}, batch {cfg.batch_size}, {cfg.critic_norm} critics), {torch.get_num_threads()} "
           f"thread(s), median of {rounds} interleaved rounds:")
     for name, t in times.items():
@@ -87,6 +94,10 @@ def update_costs(seeds: list[int], rounds: int) -> None:
             line += f"  {flops[name] / 1e9:6.3f} GFLOP  {flops[name] / t / 1e9:6.1f} GFLOP/s"
         print(line)
     top = max(seeds)
+    if device != "cpu":
+        print(f"   seed-updates per second: one seed {1 / base:.0f}; {top} seeds batched "
+              f"{top / times[f'{top} seeds, batched_sac_update']:.0f}")
+        return
     print(f"   this machine's float32 matmul: 256^3 mm {matmul_gflops((256, 256, 256)):.1f} GFLOP/s; "
           f"bmm {2 * top}x({cfg.batch_size}x256)@(256x256), the critics' hidden layer of {top} seeds: "
           f"{matmul_gflops((2 * top, cfg.batch_size, 256, 256)):.1f} GFLOP/s")
@@ -133,10 +144,11 @@ def main() -> None:
     p.add_argument("--env-steps", type=int, default=8000, help="env steps per seed end to end (0: skip)")
     p.add_argument("--batch-seeds", type=int, default=5, help="seeds of the end-to-end batch")
     p.add_argument("--threads", type=int, default=1, help="torch threads (the update timing and end to end)")
+    p.add_argument("--device", default="cpu", help="the update timing's device (cpu or cuda)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; torch {torch.__version__}")
-    update_costs([int(s) for s in args.seeds.split(",")], args.rounds)
+    update_costs([int(s) for s in args.seeds.split(",")], args.rounds, args.device)
     if args.env_steps:
         end_to_end(args.batch_seeds, args.env_steps, args.threads)
 

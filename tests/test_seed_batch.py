@@ -179,3 +179,15 @@ def test_cli_seeds_parse_and_bad_input_is_named(tmp_path, capsys):
     assert cli(["train", "--seeds", "0-1", "--seed", "3", "--out", str(tmp_path / "b")]) == 2
     assert "give neither --seed nor --resume" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU")
+def test_a_seed_batch_learns_on_a_gpu_with_its_envs_on_the_cpu(tmp_path):
+    """The learner on CUDA, the collectors acting with CPU copies of the actors: each seed's run finishes
+    with a policy, and its CPU copy is its learner's actor."""
+    batch = train_seeds(_config(device="cuda", threads=1), [3, 4], tmp_path, env_fn=toy_env(), progress=False)
+    assert batch.stop_reasons == ["steps", "steps"]
+    for t in batch.trainers:
+        assert next(t.agent.actor.parameters()).is_cuda and (t.run_dir / "policy.pt").is_file()
+        obs = torch.randn(4, t.meta["obs_dim"])
+        assert torch.allclose(t.behaviour(obs)[0], t.agent.actor(obs.cuda())[0].cpu(), atol=1e-5)

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from symslip.nets import export
 from symslip.sac.batched import BatchedAgent, batched_sac_update
 from symslip.sac.config import SACConfig
 from symslip.sac.provenance import provenance, record
@@ -40,6 +41,10 @@ def seed_configs(config: SACConfig, seeds: Sequence[int]) -> list[SACConfig]:
     if len(set(seeds)) != len(seeds) or not seeds:
         raise ValueError(f"seeds must be distinct and at least one, got {list(seeds)}")
     return [dataclasses.replace(config, seed=int(s)) for s in seeds]
+
+
+def _rng_state(device: torch.device) -> tuple:
+    return torch.get_rng_state(), torch.cuda.get_rng_state(device) if device.type == "cuda" else None
 
 
 class SeedBatch:
@@ -64,12 +69,12 @@ class SeedBatch:
         if first.env_workers:
             raise ValueError("a seed batch steps each seed's envs in its own process (env_workers = 0)")
         self.trainers: list[Trainer] = []
-        self.rng: list[torch.Tensor] = []  # each seed's torch RNG state between its turns
+        self.rng: list[tuple] = []  # each seed's torch RNG states between its turns
         try:
             for config, run_dir in zip(configs, run_dirs):
                 again = resume and (Path(run_dir) / "config.json").exists()
                 self.trainers.append(Trainer(config, Path(run_dir), env_fn=env_fn, resume=again))
-                self.rng.append(torch.get_rng_state())
+                self.rng.append(_rng_state(self.trainers[-1].device))
         except BaseException:
             for t in self.trainers:
                 t.close()
@@ -81,12 +86,15 @@ class SeedBatch:
 
     @contextmanager
     def _seed_rng(self, k: int):
-        """Torch's global RNG is seed k's inside the block."""
-        torch.set_rng_state(self.rng[k])
+        """Torch's global RNGs (CPU, and the GPU's for a learner there) are seed k's inside the block."""
+        cpu, gpu = self.rng[k]
+        torch.set_rng_state(cpu)
+        if gpu is not None:
+            torch.cuda.set_rng_state(gpu)
         try:
             yield
         finally:
-            self.rng[k] = torch.get_rng_state()
+            self.rng[k] = _rng_state(self.trainers[k].device)
 
     def _stack(self, alive: list[int], threads: int) -> None:
         """The batched agent of seeds ``alive`` (from their agents), with its second thread."""
@@ -135,6 +143,10 @@ class SeedBatch:
                 self.trainers[k].update_credit -= 1.0
             self._update(alive)
         self.agent.write_back([self.trainers[k].agent for k in alive], actors_only=True)
+        for k in alive:  # a learner on a GPU: the collector acts with a CPU copy
+            t = self.trainers[k]
+            if t.behaviour is not t.agent.actor:
+                t.behaviour.load_state_dict(export(t.agent.actor).state_dict())
         return [k for k in alive if all(map(math.isfinite, self.trainers[k].last_stats.values()))]
 
     def _leave(self, k: int, reason: str, t0: list[float]) -> None:
