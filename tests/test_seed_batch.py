@@ -91,16 +91,16 @@ def _run_rows(path):
 def _config(**kw):
     return small_config(**{"total_steps": 600, "symmetry": "equivariant", "n_envs": 3, "utd_ratio": 0.5,
                            "exploration": "pink", "eval_interval": 150, "n_step": 3, "critic_norm": "layer",
-                           "update": "simultaneous", "threads": 2, **kw})
+                           "update": "simultaneous", "threads": 1, **kw})
 
 
-@pytest.mark.parametrize("symmetry, update, steps", [("equivariant", "simultaneous", 600),
-                                                    ("loss+augment", "sequential", 400)])
-def test_a_seed_in_a_batch_is_the_experiment_trained_alone(tmp_path, symmetry, update, steps):
+@pytest.mark.parametrize("symmetry, update, steps, threads", [("equivariant", "simultaneous", 600, 2),
+                                                             ("loss+augment", "sequential", 400, 1)])
+def test_a_seed_in_a_batch_is_the_experiment_trained_alone(tmp_path, symmetry, update, steps, threads):
     """Same transitions, batches and noises as the seed's own run (its RNG streams are its own): the same
     episodes and evaluations at the same env steps, the same files, weights equal to float round-off
-    grown over the run."""
-    config = _config(symmetry=symmetry, update=update, total_steps=steps)
+    grown over the run (two threads: the actor step on the second, as in the default preset)."""
+    config = _config(symmetry=symmetry, update=update, total_steps=steps, threads=threads)
     batch = train_seeds(config, [3, 4], tmp_path / "batch", env_fn=toy_env(), progress=False)
     assert batch.stop_reasons == ["steps", "steps"]
     for k, seed in enumerate((3, 4)):
