@@ -81,3 +81,59 @@ def test_own_periodicity_finds_the_period(period):
     noise, _ = own_periodicity(np.random.default_rng(1).normal(size=800), 0.005)
     assert noise < 0.3
     assert own_periodicity(t, 0.005) is None  # a drift never turns negative: no oscillation
+
+
+def robust(bound="slip", symmetry="none", nominal=(20, 20), kept=(10, 10), robot="bolt", speed=1.05,
+           points=(("push_x", -0.3), ("push_y", 0.3)), error=-0.01):
+    """Robustness-summary rows: per seed its unperturbed survivals and, at every point, the ones it keeps."""
+    out = []
+    for seed, (n, k) in enumerate(zip(nominal, kept)):
+        base = {"robot": robot, "speed": speed, "bound": bound, "symmetry": symmetry, "seed": seed, "episodes": 20}
+        out.append({**base, "perturbation": "none", "magnitude": 0.0, "survived": n, "kept": n,
+                    "speed_error": error if n else None})
+        out += [{**base, "perturbation": p, "magnitude": m, "survived": k + 1, "kept": k} for p, m in points]
+    return {"rows": out}
+
+
+def test_robustness_claims_compare_lasting_policies_only(tmp_path):
+    cells = [trial(), trial(robot="solo", speed=0.96)]
+    sym = robust(symmetry="equivariant", nominal=(20, 19), kept=(15, 14))["rows"]
+    none = robust(nominal=(20, 20), kept=(5, 6))["rows"]
+    out = C.symmetry_more_robust(cells, {"rows": sym + none})
+    assert out["verdict"] == "agrees"
+    assert "bolt 1.05 slip: unperturbed survivals kept under push_x -0.3, push_y +0.3: equivariant 74% vs none 28%" \
+        in out["evidence"]
+    weaker = robust(symmetry="equivariant", nominal=(20, 20), kept=(6, 6))["rows"]
+    assert C.symmetry_more_robust(cells, {"rows": weaker + none})["verdict"] == "disagrees"
+    # A variant whose policies fall unperturbed has no survivals to keep: the comparison is not made.
+    falls = robust(nominal=(3, 0), kept=(0, 0))["rows"]
+    out = C.symmetry_more_robust(cells, {"rows": sym + falls})
+    assert out["verdict"] == "not measurable" and "equivariant 2/2 policies last, none 0/2" in out["evidence"]
+    # Policies that stand still last but have no gait to keep.
+    standing = robust(nominal=(20, 20), kept=(20, 20), error=-0.9)["rows"]
+    out = C.symmetry_more_robust(cells, {"rows": sym + standing})
+    assert out["verdict"] == "not measurable" and "equivariant 2/2 policies last, none 0/2" in out["evidence"]
+    # One lasting policy of two is too few; the other policy's figures are not pooled in.
+    one = robust(nominal=(20, 4), kept=(5, 0))["rows"]
+    assert C.symmetry_more_robust(cells, {"rows": sym + one})["verdict"] == "not measurable"
+    # Figures of another cell say nothing about these trials'.
+    solo_only = [trial(robot="solo", speed=0.96)]
+    assert C.symmetry_more_robust(solo_only, {"rows": sym + none})["verdict"] == "not measurable"
+    assert C.symmetry_more_robust(cells, tmp_path / "missing.json")["verdict"] == "not measurable"
+    (tmp_path / "bad.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="not a robustness summary"):
+        C.symmetry_more_robust(cells, tmp_path / "bad.json")
+    # Without SLIP: the constant bound keeping about as much agrees, keeping far less disagrees.
+    slip = robust(nominal=(20, 20), kept=(10, 10))["rows"]
+    similar = robust(bound="const", nominal=(20, 18), kept=(10, 8))["rows"]
+    assert C.without_slip_as_robust(cells, {"rows": slip + similar})["verdict"] == "agrees"
+    fragile = robust(bound="const", nominal=(20, 18), kept=(2, 1))["rows"]
+    assert C.without_slip_as_robust(cells, {"rows": slip + fragile})["verdict"] == "disagrees"
+
+
+def test_robustness_claims_read_the_committed_figures():
+    assert C.ROBUSTNESS_SUMMARY.is_file()
+    cells = [trial(), trial(robot="solo", speed=0.96)]
+    for claim in (C.symmetry_more_robust, C.without_slip_as_robust):
+        out = claim(cells)
+        assert out["verdict"] in C.VERDICTS and "bolt 1.05" in out["evidence"] and "solo 0.96" in out["evidence"]

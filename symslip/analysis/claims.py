@@ -5,7 +5,9 @@ A trial is summarised (by :func:`symslip.analysis.report.trial_summary`) as a di
 and seconds to the first mean deterministic evaluation of ``target`` steps, None when never),
 ``best_eval_length`` (the longest mean evaluation during training), ``eval_length`` (mean episode
 length on fresh starts), ``cost_of_transport`` and ``gait`` (the
-properties of :func:`symslip.analysis.report.gait_properties`, with its class under ``"gait"``).
+properties of :func:`symslip.analysis.report.gait_properties`, with its class under ``"gait"``). The
+robustness claims read, for the cells of those trials, the committed robustness figures besides
+(:data:`ROBUSTNESS_SUMMARY`).
 
 Every check returns ``{"claim", "verdict", "evidence"}``, the verdict ``agrees``, ``disagrees`` or
 ``not measurable`` (the evidence then says what is missing). The thresholds that turn the paper's
@@ -13,7 +15,9 @@ words into numbers are the module constants below.
 """
 from __future__ import annotations
 
+import json
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
@@ -27,6 +31,25 @@ SPREAD_PROPERTIES = ("alternation_fraction", "flight_fraction", "double_support_
                      "com_height", "com_height_std", "xdot_std", "periodicity_own_z", "forward_speed")
 """Gait properties whose spread across seeds the last claim compares (limb coordination, CoM trajectory)."""
 EXPECTED_GAIT = {"bolt": "run", "solo": "trot"}
+
+ROBUSTNESS_SUMMARY = Path(__file__).resolve().parents[2] / "experiments/results/robustness/variants/summary.json"
+"""The committed robustness figures the robustness claims read by default: ``{"rows": [...]}``, a row per
+policy and point with ``robot``, ``speed``, ``bound``, ``symmetry``, ``seed``, ``perturbation``,
+``magnitude``, ``episodes``, ``survived`` (episodes without a fall), ``kept`` (of the starts the policy
+survived unperturbed, those it also survived perturbed; the unperturbed row's is its ``survived``) and
+``speed_error`` (the survivors' mean forward speed minus the target, None without survivors)."""
+LASTS = 0.75
+"""A policy lasts when it survives at least this share of its unperturbed episodes at its target speed
+(:data:`SPEED_TOLERANCE`); only lasting policies can show robustness (a policy that falls unperturbed has
+nothing to keep under a push, one that stands still no gait)."""
+SPEED_TOLERANCE = 0.2
+"""A lasting policy's unperturbed survivors run at the target speed within this fraction of it."""
+MIN_LASTING = 2
+"""A variant's robustness is compared only where at least this many of its policies last."""
+ROBUST_MARGIN = 0.05
+""""More robust": the share of its unperturbed survivals a variant keeps under the perturbations (pooled
+over its lasting policies and the points both variants were measured at) is at least this much higher
+than the other's; "similar or better": at most this much lower."""
 
 SYMMETRIC = ("loss+augment", "equivariant")
 VERDICTS = ("agrees", "disagrees", "not measurable")
@@ -218,10 +241,125 @@ def slip_spreads_less(rows: list[dict]) -> dict:
             "evidence": f"SLIP's spread smaller in {smaller} of {compared} properties; " + "; ".join(evidence)}
 
 
+def _robustness_rows(robustness: Path | dict) -> list[dict] | None:
+    """The summary's rows (``robustness``: its path or the loaded summary); None where no file is there."""
+    if isinstance(robustness, dict):
+        return robustness["rows"]
+    path = Path(robustness)
+    if not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path} is not a robustness summary (a JSON object with rows): {exc}") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("rows"), list):
+        raise ValueError(f"{path} is not a robustness summary (a JSON object with rows)")
+    return summary["rows"]
+
+
+def _robust_variants(rows: list[dict], robustness: Path | dict):
+    """(cell, (bound, symmetry) → seed → (perturbation, magnitude) → row) for every cell of ``rows``
+    (a cell without figures maps to {}); None where there is no summary."""
+    figures = _robustness_rows(robustness)
+    if figures is None:
+        return None
+    by_cell: dict = defaultdict(lambda: defaultdict(dict))
+    for f in figures:
+        key = (f["robot"], round(float(f["speed"]), 3))
+        by_cell[key][(f["bound"], f["symmetry"])].setdefault(f["seed"], {})[(f["perturbation"], float(f["magnitude"]))] = f
+    return [(cell, by_cell.get((cell[0], round(float(cell[1]), 3)), {})) for cell in sorted(_cells(rows))]
+
+
+def lasts(nominal: dict) -> bool:
+    """Whether a policy's unperturbed summary row makes it a lasting one (:data:`LASTS`)."""
+    return (nominal["survived"] >= LASTS * nominal["episodes"] and nominal["speed_error"] is not None
+            and abs(nominal["speed_error"]) <= SPEED_TOLERANCE * nominal["speed"])
+
+
+def _lasting(policies: dict) -> dict:
+    """The lasting ones of ``policies`` (seed → point → summary row)."""
+    return {s: pts for s, pts in policies.items() if ("none", 0.0) in pts and lasts(pts[("none", 0.0)])}
+
+
+def _kept_share(policies: dict, points: set) -> float:
+    """Perturbed survivals among the unperturbed ones, pooled over ``policies`` and ``points``."""
+    kept = sum(pts[p]["kept"] for pts in policies.values() for p in points)
+    base = sum(pts[("none", 0.0)]["survived"] for pts in policies.values()) * len(points)
+    return kept / base
+
+
+def _points(*variants: dict) -> set:
+    """The perturbed points every policy of every variant was measured at."""
+    sets = [set(pts) - {("none", 0.0)} for v in variants for pts in v.values()]
+    return set.intersection(*sets) if sets else set()
+
+
+def _point_names(points: set) -> str:
+    return ", ".join(f"{n} {m:+g}" for n, m in sorted(points))
+
+
+def _compare_robustness(name: str, a: str, pa: dict, b: str, pb: dict) -> tuple[bool | None, str]:
+    """(a's kept share − b's, or None where a comparison lacks lasting policies or points; evidence)."""
+    la, lb = _lasting(pa), _lasting(pb)
+    counts = f"{a} {len(la)}/{len(pa)} policies last, {b} {len(lb)}/{len(pb)}"
+    points = _points(la, lb)
+    if len(la) < MIN_LASTING or len(lb) < MIN_LASTING or not points:
+        return None, (f"{name}: {counts} (≥ {LASTS:.0%} of unperturbed episodes at ±{SPEED_TOLERANCE:.0%} of "
+                      f"the speed): not measurable")
+    ka, kb = _kept_share(la, points), _kept_share(lb, points)
+    return ka - kb, (f"{name}: unperturbed survivals kept under {_point_names(points)}: {a} {ka:.0%} vs "
+                     f"{b} {kb:.0%} ({counts})")
+
+
+def symmetry_more_robust(rows: list[dict], robustness: Path | dict = ROBUSTNESS_SUMMARY) -> dict:
+    """Exploiting symmetry results in more robust control policies: per cell of ``rows`` and bound, each
+    symmetric variant keeps at least ROBUST_MARGIN more of its unperturbed survivals under the committed
+    perturbations than ``none`` (lasting policies only, :data:`LASTS`, :data:`MIN_LASTING`)."""
+    claim = "Exploiting symmetry results in more robust policies (survival under pushes)"
+    variants = _robust_variants(rows, robustness)
+    if variants is None:
+        return {"claim": claim, "verdict": "not measurable", "evidence": f"no robustness summary at {robustness}"}
+    checks, evidence = [], []
+    for cell, figures in variants:
+        for bound in ("slip", "const"):
+            for sym in SYMMETRIC:
+                if (bound, sym) in figures and (bound, "none") in figures:
+                    diff, text = _compare_robustness(f"{_cell_name(cell)} {bound}", sym, figures[(bound, sym)],
+                                                     "none", figures[(bound, "none")])
+                    evidence.append(text)
+                    if diff is not None:
+                        checks.append(diff >= ROBUST_MARGIN)
+    return _verdict(checks, evidence, claim, "; ".join(evidence) or "no cell of these trials has robustness figures "
+                    "of a symmetric variant and `none` under one bound")
+
+
+def without_slip_as_robust(rows: list[dict], robustness: Path | dict = ROBUSTNESS_SUMMARY) -> dict:
+    """Without SLIP, gait robustness is similar or better: per cell of ``rows`` and symmetry, the constant
+    bound keeps at most ROBUST_MARGIN less of its unperturbed survivals under the committed perturbations
+    than the SLIP bound (lasting policies only)."""
+    claim = "Without SLIP, robustness (survival under pushes) is similar or better"
+    variants = _robust_variants(rows, robustness)
+    if variants is None:
+        return {"claim": claim, "verdict": "not measurable", "evidence": f"no robustness summary at {robustness}"}
+    checks, evidence = [], []
+    for cell, figures in variants:
+        for sym in ("none", *SYMMETRIC):
+            if ("slip", sym) in figures and ("const", sym) in figures:
+                diff, text = _compare_robustness(f"{_cell_name(cell)} {sym}", "const", figures[("const", sym)],
+                                                 "slip", figures[("slip", sym)])
+                evidence.append(text)
+                if diff is not None:
+                    checks.append(diff >= -ROBUST_MARGIN)
+    return _verdict(checks, evidence, claim, "; ".join(evidence) or "no cell of these trials has robustness figures "
+                    "under both bounds")
+
+
 CLAIMS = (symmetry_survives_better, symmetry_cuts_bolt_samples, without_slip_similar_or_better,
-          without_slip_unnatural, slip_gaits_are_the_papers, slip_spreads_less)
+          without_slip_unnatural, slip_gaits_are_the_papers, slip_spreads_less, symmetry_more_robust,
+          without_slip_as_robust)
 
 
 def check_claims(rows: list[dict]) -> list[dict]:
-    """Every claim of the paper, checked on the trial summaries ``rows``."""
+    """Every claim of the paper, checked on the trial summaries ``rows`` (the robustness claims on the
+    committed robustness figures of their cells, :data:`ROBUSTNESS_SUMMARY`)."""
     return [claim(rows) for claim in CLAIMS]
