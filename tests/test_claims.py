@@ -91,7 +91,8 @@ def robust(bound="slip", symmetry="none", nominal=(20, 20), kept=(10, 10), robot
         base = {"robot": robot, "speed": speed, "bound": bound, "symmetry": symmetry, "seed": seed, "episodes": 20}
         out.append({**base, "perturbation": "none", "magnitude": 0.0, "survived": n, "kept": n,
                     "speed_error": error if n else None})
-        out += [{**base, "perturbation": p, "magnitude": m, "survived": k + 1, "kept": k} for p, m in points]
+        out += [{**base, "perturbation": p, "magnitude": m, "survived": k + 1, "kept": k, "speed_error": error}
+                for p, m in points]
     return {"rows": out}
 
 
@@ -101,7 +102,7 @@ def test_robustness_claims_compare_lasting_policies_only(tmp_path):
     none = robust(nominal=(20, 20), kept=(5, 6))["rows"]
     out = C.symmetry_more_robust(cells, {"rows": sym + none})
     assert out["verdict"] == "agrees"
-    assert "bolt 1.05 slip: unperturbed survivals kept under push_x -0.3, push_y +0.3: equivariant 74% vs none 28%" \
+    assert "bolt 1.05 slip: unperturbed survivals kept under push_x -0.3; push_y +0.3: equivariant 74% vs none 28%" \
         in out["evidence"]
     weaker = robust(symmetry="equivariant", nominal=(20, 20), kept=(6, 6))["rows"]
     assert C.symmetry_more_robust(cells, {"rows": weaker + none})["verdict"] == "disagrees"
@@ -123,6 +124,8 @@ def test_robustness_claims_compare_lasting_policies_only(tmp_path):
     (tmp_path / "bad.json").write_text("[1, 2]")
     with pytest.raises(ValueError, match="not a robustness summary"):
         C.symmetry_more_robust(cells, tmp_path / "bad.json")
+    with pytest.raises(ValueError, match="a row lacks kept, speed_error"):
+        C.symmetry_more_robust(cells, {"rows": [{k: v for k, v in none[0].items() if k not in ("kept", "speed_error")}]})
     # Without SLIP: the constant bound keeping about as much agrees, keeping far less disagrees.
     slip = robust(nominal=(20, 20), kept=(10, 10))["rows"]
     similar = robust(bound="const", nominal=(20, 18), kept=(10, 8))["rows"]

@@ -38,6 +38,8 @@ policy and point with ``robot``, ``speed``, ``bound``, ``symmetry``, ``seed``, `
 ``magnitude``, ``episodes``, ``survived`` (episodes without a fall), ``kept`` (of the starts the policy
 survived unperturbed, those it also survived perturbed; the unperturbed row's is its ``survived``) and
 ``speed_error`` (the survivors' mean forward speed minus the target, None without survivors)."""
+ROBUSTNESS_FIELDS = ("robot", "speed", "bound", "symmetry", "seed", "perturbation", "magnitude", "episodes",
+                     "survived", "kept", "speed_error")
 LASTS = 0.75
 """A policy lasts when it survives at least this share of its unperturbed episodes at its target speed
 (:data:`SPEED_TOLERANCE`); only lasting policies can show robustness (a policy that falls unperturbed has
@@ -243,17 +245,22 @@ def slip_spreads_less(rows: list[dict]) -> dict:
 
 def _robustness_rows(robustness: Path | dict) -> list[dict] | None:
     """The summary's rows (``robustness``: its path or the loaded summary); None where no file is there."""
+    name = "the robustness summary" if isinstance(robustness, dict) else str(robustness)
     if isinstance(robustness, dict):
-        return robustness["rows"]
-    path = Path(robustness)
-    if not path.is_file():
+        summary = robustness
+    elif not Path(robustness).is_file():
         return None
-    try:
-        summary = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path} is not a robustness summary (a JSON object with rows): {exc}") from None
+    else:
+        try:
+            summary = json.loads(Path(robustness).read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{name} is not a robustness summary (a JSON object with rows): {exc}") from None
     if not isinstance(summary, dict) or not isinstance(summary.get("rows"), list):
-        raise ValueError(f"{path} is not a robustness summary (a JSON object with rows)")
+        raise ValueError(f"{name} is not a robustness summary (a JSON object with rows)")
+    for row in summary["rows"]:
+        missing = [k for k in ROBUSTNESS_FIELDS if k not in row]
+        if missing:
+            raise ValueError(f"{name}: a row lacks {', '.join(missing)}")
     return summary["rows"]
 
 
@@ -268,6 +275,10 @@ def _robust_variants(rows: list[dict], robustness: Path | dict):
         key = (f["robot"], round(float(f["speed"]), 3))
         by_cell[key][(f["bound"], f["symmetry"])].setdefault(f["seed"], {})[(f["perturbation"], float(f["magnitude"]))] = f
     return [(cell, by_cell.get((cell[0], round(float(cell[1]), 3)), {})) for cell in sorted(_cells(rows))]
+
+
+_LASTING_NOTE = (f"a policy lasts when it survives ≥ {LASTS:.0%} of its unperturbed episodes at ±{SPEED_TOLERANCE:.0%} "
+                 f"of the target speed; a variant is compared with ≥ {MIN_LASTING} lasting policies")
 
 
 def lasts(nominal: dict) -> bool:
@@ -295,7 +306,8 @@ def _points(*variants: dict) -> set:
 
 
 def _point_names(points: set) -> str:
-    return ", ".join(f"{n} {m:+g}" for n, m in sorted(points))
+    names = dict.fromkeys(n for n, _ in sorted(points))
+    return "; ".join(f"{n} " + ", ".join(f"{m:+g}" for k, m in sorted(points) if k == n) for n in names)
 
 
 def _compare_robustness(name: str, a: str, pa: dict, b: str, pb: dict) -> tuple[bool | None, str]:
@@ -304,8 +316,7 @@ def _compare_robustness(name: str, a: str, pa: dict, b: str, pb: dict) -> tuple[
     counts = f"{a} {len(la)}/{len(pa)} policies last, {b} {len(lb)}/{len(pb)}"
     points = _points(la, lb)
     if len(la) < MIN_LASTING or len(lb) < MIN_LASTING or not points:
-        return None, (f"{name}: {counts} (≥ {LASTS:.0%} of unperturbed episodes at ±{SPEED_TOLERANCE:.0%} of "
-                      f"the speed): not measurable")
+        return None, f"{name}: {counts}: not measurable"
     ka, kb = _kept_share(la, points), _kept_share(lb, points)
     return ka - kb, (f"{name}: unperturbed survivals kept under {_point_names(points)}: {a} {ka:.0%} vs "
                      f"{b} {kb:.0%} ({counts})")
@@ -329,6 +340,7 @@ def symmetry_more_robust(rows: list[dict], robustness: Path | dict = ROBUSTNESS_
                     evidence.append(text)
                     if diff is not None:
                         checks.append(diff >= ROBUST_MARGIN)
+    evidence += [_LASTING_NOTE] if evidence else []
     return _verdict(checks, evidence, claim, "; ".join(evidence) or "no cell of these trials has robustness figures "
                     "of a symmetric variant and `none` under one bound")
 
@@ -350,6 +362,7 @@ def without_slip_as_robust(rows: list[dict], robustness: Path | dict = ROBUSTNES
                 evidence.append(text)
                 if diff is not None:
                     checks.append(diff >= -ROBUST_MARGIN)
+    evidence += [_LASTING_NOTE] if evidence else []
     return _verdict(checks, evidence, claim, "; ".join(evidence) or "no cell of these trials has robustness figures "
                     "under both bounds")
 
