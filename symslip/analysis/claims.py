@@ -273,12 +273,14 @@ def _robust_variants(rows: list[dict], robustness: Path | dict):
     by_cell: dict = defaultdict(lambda: defaultdict(dict))
     for f in figures:
         key = (f["robot"], round(float(f["speed"]), 3))
-        by_cell[key][(f["bound"], f["symmetry"])].setdefault(f["seed"], {})[(f["perturbation"], float(f["magnitude"]))] = f
+        point = (f["perturbation"], float(f["magnitude"]))
+        by_cell[key][(f["bound"], f["symmetry"])].setdefault(f["seed"], {})[point] = f
     return [(cell, by_cell.get((cell[0], round(float(cell[1]), 3)), {})) for cell in sorted(_cells(rows))]
 
 
-_LASTING_NOTE = (f"a policy lasts when it survives ≥ {LASTS:.0%} of its unperturbed episodes at ±{SPEED_TOLERANCE:.0%} "
-                 f"of the target speed; a variant is compared with ≥ {MIN_LASTING} lasting policies")
+_LASTING_NOTE = (f"a policy lasts when it survives ≥ {LASTS:.0%} of its unperturbed episodes at "
+                 f"±{SPEED_TOLERANCE:.0%} of the target speed; a variant is compared with ≥ {MIN_LASTING} "
+                 "lasting policies")
 
 
 def lasts(nominal: dict) -> bool:

@@ -133,7 +133,8 @@ def plot(rows: list[dict], points: list, path: Path, title: str) -> None:
     for i, variant in enumerate(VARIANTS):
         share = []
         for p in points:
-            sel = [r for r in rows if (r["bound"], r["symmetry"]) == variant and (r["perturbation"], r["magnitude"]) == p]
+            sel = [r for r in rows
+                   if (r["bound"], r["symmetry"]) == variant and (r["perturbation"], r["magnitude"]) == p]
             share.append(sum(r["survived"] for r in sel) / sum(r["episodes"] for r in sel) if sel else np.nan)
         ax.bar(np.arange(len(points)) + (i - (len(VARIANTS) - 1) / 2) * width, share, width, label=_label(variant),
                color=f"C{i % 3}", hatch="" if variant[0] == "slip" else "//", edgecolor="white")
@@ -155,7 +156,8 @@ def main() -> None:
         rows += mine
         points = [("none", 0.0), *sorted(pts)]
         n = {r["episodes"] for r in mine}
-        plot(mine, points, HERE / f"survival_{robot}.png", f"{title}: survival per variant, {min(n)} episodes per policy and point")
+        plot(mine, points, HERE / f"survival_{robot}.png",
+             f"{title}: survival per variant, {min(n)} episodes per policy and point")
         lines += [f"## {title}", "", "Episodes without a fall, pooled over the variant's policies.", ""] + \
             table(mine, points) + [""]
     summary = {"rows": rows}
