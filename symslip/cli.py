@@ -184,9 +184,12 @@ def cmd_card(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from symslip.analysis.report import make_report
+    from symslip.analysis.report import make_report, remark_claims
 
-    page = make_report(args.experiment, steps=args.steps, include=tuple(args.include))
+    if args.claims_only:
+        page = remark_claims(args.experiment)
+    else:
+        page = make_report(args.experiment, steps=args.steps, include=tuple(args.include))
     print(f"report: {page}")
     return 0
 
@@ -560,6 +563,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--include", type=Path, action="append", default=[], metavar="RUN",
                    help="also a run folder trained elsewhere (or a folder of them) whose configuration "
                         "matches a trial's, e.g. a time-to-run seed (repeatable)")
+    r.add_argument("--claims-only", action="store_true",
+                   help="check the paper's claims again on the folder's report/trials.json (a committed cell needs "
+                        "no trial folders) and rewrite the claims section and claims.json")
     r.set_defaults(func=cmd_report)
 
     d = sub.add_parser("demo", help="the README's main job")

@@ -20,7 +20,8 @@ def seeds(steps: list, **kw):
 def test_symmetry_claims_follow_reach_and_median_steps():
     faster = seeds([100_000, 120_000, 150_000], symmetry="equivariant") + seeds([300_000, None, None])
     out = C.symmetry_survives_better(faster)
-    assert out["verdict"] == "agrees" and "equivariant 3/3 reached, median 120k vs none 1/3, never" in out["evidence"]
+    assert out["verdict"] == "agrees" and "equivariant 3/3 reached, median 120k (10.0 min) vs none 1/3, never" \
+        in out["evidence"]
     assert C.symmetry_cuts_bolt_samples(faster)["verdict"] == "agrees"
     slower = seeds([200_000, 210_000, None], symmetry="equivariant") + seeds([200_000, 220_000, 230_000])
     assert C.symmetry_survives_better(slower)["verdict"] == "disagrees"
@@ -36,6 +37,42 @@ def test_symmetry_claims_follow_reach_and_median_steps():
     never = seeds([None, None], symmetry="equivariant", best=200.0) + seeds([None, None], best=300.0)
     out = C.symmetry_survives_better(never)
     assert out["verdict"] == "disagrees" and "equivariant 200 vs none 300" in out["evidence"]
+
+
+def test_sample_complexity_compares_at_equal_env_steps():
+    """Seeds that reached the target after the compared variant's seeds stopped unreached (a wall-clock
+    budget that gave a slower variant fewer env steps) do not count as reached."""
+    late = [dict(t, trained_steps=t["steps_to"]) for t in seeds([150_000, 160_000, 170_000], symmetry="equivariant")]
+    short = [dict(t, trained_steps=100_000) for t in seeds([None, None, None], best=300.0)]
+    assert C.horizon(late) == np.inf and C.horizon(late, short) == 100_000
+    out = C.symmetry_survives_better(late + short)  # within 100k neither reached: the best evaluation decides
+    assert out["verdict"] == "disagrees" and "within 100k env steps, neither reached the target" in out["evidence"]
+    cut = C.symmetry_cuts_bolt_samples(late + short)  # no median within 100k on either side
+    assert cut["verdict"] == "not measurable" and "within 100k env steps, neither equivariant nor none" in cut["evidence"]
+    long = [dict(t, trained_steps=400_000) for t in seeds([None, None, None], best=300.0)]
+    out = C.symmetry_survives_better(late + long)
+    assert out["verdict"] == "agrees"
+    assert "within 400k env steps, equivariant 3/3 reached, median 160k (13.3 min) vs none 0/3, never" in out["evidence"]
+
+
+def test_claims_are_checked_again_on_a_committed_report(tmp_path):
+    import json
+    import shutil
+    from pathlib import Path
+
+    from symslip.analysis.report import CLAIMS_HEADING, remark_claims
+
+    cell = Path(__file__).resolve().parents[1] / "experiments/results/solo_0.96"
+    shutil.copytree(cell / "report", tmp_path / "report")
+    page = remark_claims(tmp_path)
+    claims = C.check_claims(json.loads((tmp_path / "report" / "trials.json").read_text()))
+    assert json.loads((tmp_path / "report" / "claims.json").read_text()) == json.loads(json.dumps(claims))
+    section = page.read_text().split(CLAIMS_HEADING)[1]
+    assert page.read_text().count(CLAIMS_HEADING) == 1 and all(f"| {c['claim']} | **{c['verdict']}** |" in section
+                                                               for c in claims)
+    assert page.read_text() == (cell / "report" / "README.md").read_text()  # the committed page is up to date
+    with pytest.raises(FileNotFoundError, match="trials.json not found"):
+        remark_claims(tmp_path / "nothing")
 
 
 def test_without_slip_claims_compare_the_bounds():

@@ -10,7 +10,9 @@ robustness claims read, for the cells of those trials, the committed robustness 
 (:data:`ROBUSTNESS_SUMMARY`).
 
 Every check returns ``{"claim", "verdict", "evidence"}``, the verdict ``agrees``, ``disagrees`` or
-``not measurable`` (the evidence then says what is missing). The thresholds that turn the paper's
+``not measurable`` (the evidence then says what is missing). Sample complexity compares at equal env steps
+(:func:`horizon`: a seed that reached the target after another compared seed stopped unreached counts as
+not reached), with the median wall-clock to the target beside it. The thresholds that turn the paper's
 words into numbers are the module constants below.
 """
 from __future__ import annotations
@@ -84,21 +86,52 @@ def _symmetry_pairs(rows: list[dict]):
                     yield cell, bound, sym, variants[(bound, sym)], base
 
 
-def _median_steps(trials: list[dict]) -> float:
-    """Median env steps to the target over the seeds, an unreached seed counting as infinite."""
-    return float(np.median([np.inf if t["steps_to"] is None else t["steps_to"] for t in trials]))
+def horizon(*groups: list[dict]) -> float:
+    """The env steps at which trials of ``groups`` compare at equal samples: the fewest env steps any of
+    them trained without reaching the target (``trained_steps``; inf where every trial reached it or none
+    says how long it trained). A trial that reached the target later than that counts as not reached."""
+    short = [t.get("trained_steps") for g in groups for t in g if t["steps_to"] is None]
+    known = [s for s in short if s is not None]
+    return float(min(known)) if known else np.inf
 
 
-def _reached(trials: list[dict]) -> str:
-    return f"{sum(t['steps_to'] is not None for t in trials)}/{len(trials)}"
+def _within(t: dict, at: float) -> bool:
+    return t["steps_to"] is not None and t["steps_to"] <= at
 
 
-def _share(trials: list[dict]) -> float:
-    return sum(t["steps_to"] is not None for t in trials) / len(trials)
+def _median_steps(trials: list[dict], at: float = np.inf) -> float:
+    """Median env steps to the target over the seeds, a seed that did not reach it within ``at`` env
+    steps counting as infinite."""
+    return float(np.median([t["steps_to"] if _within(t, at) else np.inf for t in trials]))
+
+
+def _median_wall(trials: list[dict], at: float = np.inf) -> float:
+    """Median training wall-clock [s] to the target of the seeds that reached it within ``at`` (nan: none)."""
+    walls = [t["wall_to"] for t in trials if _within(t, at) and t.get("wall_to") is not None]
+    return float(np.median(walls)) if walls else float("nan")
+
+
+def _reached(trials: list[dict], at: float = np.inf) -> str:
+    return f"{sum(_within(t, at) for t in trials)}/{len(trials)}"
+
+
+def _share(trials: list[dict], at: float = np.inf) -> float:
+    return sum(_within(t, at) for t in trials) / len(trials)
 
 
 def _k(steps: float) -> str:
     return "never" if not np.isfinite(steps) else f"{steps / 1e3:.0f}k"
+
+
+def _at(at: float) -> str:
+    """Evidence prefix naming the equal-sample horizon."""
+    return f"within {_k(at)} env steps, " if np.isfinite(at) else ""
+
+
+def _wall(trials: list[dict], at: float) -> str:
+    """The median wall-clock beside a finite median of env steps."""
+    w = _median_wall(trials, at)
+    return f" ({w / 60:.1f} min)" if np.isfinite(w) and np.isfinite(_median_steps(trials, at)) else ""
 
 
 def _mean(trials: list[dict], key: str) -> float:
@@ -125,15 +158,17 @@ def symmetry_survives_better(rows: list[dict]) -> dict:
     claim = "Exploiting symmetry gives higher and faster survival in every variant"
     checks, evidence = [], []
     for cell, bound, sym, other, base in _symmetry_pairs(rows):
-        if _share(other) == _share(base) == 0:  # neither reached it: survival is the longest evaluation
+        at = horizon(other, base)
+        if _share(other, at) == _share(base, at) == 0:  # neither reached it: survival is the longest evaluation
             b_sym, b_none = _mean(other, "best_eval_length"), _mean(base, "best_eval_length")
             checks.append(bool(b_sym >= b_none))
-            evidence.append(f"{_cell_name(cell)} {bound}: neither reached the target; mean best evaluation "
-                            f"{sym} {b_sym:.0f} vs none {b_none:.0f} steps")
+            evidence.append(f"{_cell_name(cell)} {bound}: {_at(at)}neither reached the target; mean best "
+                            f"evaluation {sym} {b_sym:.0f} vs none {b_none:.0f} steps")
             continue
-        checks.append(_share(other) >= _share(base) and _median_steps(other) <= _median_steps(base))
-        evidence.append(f"{_cell_name(cell)} {bound}: {sym} {_reached(other)} reached, median "
-                        f"{_k(_median_steps(other))} vs none {_reached(base)}, {_k(_median_steps(base))}")
+        checks.append(_share(other, at) >= _share(base, at) and _median_steps(other, at) <= _median_steps(base, at))
+        evidence.append(f"{_cell_name(cell)} {bound}: {_at(at)}{sym} {_reached(other, at)} reached, median "
+                        f"{_k(_median_steps(other, at))}{_wall(other, at)} vs none {_reached(base, at)}, "
+                        f"{_k(_median_steps(base, at))}{_wall(base, at)}")
     return _verdict(checks, evidence, claim, "no cell has both `none` and a symmetric variant under one bound")
 
 
@@ -146,17 +181,19 @@ def symmetry_cuts_bolt_samples(rows: list[dict]) -> dict:
     for cell, bound, sym, other, base in _symmetry_pairs(rows):
         if cell[0] != "bolt":
             continue
-        m_sym, m_none = _median_steps(other), _median_steps(base)
+        at = horizon(other, base)
+        m_sym, m_none = _median_steps(other, at), _median_steps(base, at)
         if not np.isfinite(m_sym) and not np.isfinite(m_none):
-            evidence.append(f"{_cell_name(cell)} {bound}: neither {sym} nor none reached the target in half "
-                            f"the seeds")
+            evidence.append(f"{_cell_name(cell)} {bound}: {_at(at)}neither {sym} nor none reached the target "
+                            f"in half the seeds")
             continue
         checks.append(bool(m_sym <= CONSIDERABLY * m_none))
         ratio = m_sym / m_none if np.isfinite(m_none) and np.isfinite(m_sym) else None
-        evidence.append(f"{_cell_name(cell)} {bound}: {sym} median {_k(m_sym)} vs none {_k(m_none)}"
-                        + (f" (×{ratio:.2f})" if ratio is not None else ""))
-    return _verdict(checks, evidence, claim, "no Bolt cell where `none` or a symmetric variant reached the target "
-                    "in half its seeds" if evidence else "no Bolt cell with `none` and a symmetric variant")
+        evidence.append(f"{_cell_name(cell)} {bound}: {_at(at)}{sym} median {_k(m_sym)}{_wall(other, at)} vs "
+                        f"none {_k(m_none)}{_wall(base, at)}" + (f" (×{ratio:.2f})" if ratio is not None else ""))
+    return _verdict(checks, evidence, claim, f"no Bolt cell where `none` or a symmetric variant reached the target "
+                    f"in half its seeds ({'; '.join(evidence)})" if evidence
+                    else "no Bolt cell with `none` and a symmetric variant")
 
 
 def without_slip_similar_or_better(rows: list[dict]) -> dict:
@@ -166,13 +203,14 @@ def without_slip_similar_or_better(rows: list[dict]) -> dict:
     claim = "Without SLIP, sample complexity, robustness and CoT are similar or better"
     checks, evidence = [], []
     for cell, sym, slip, const in _bound_pairs(rows):
-        ms, mc = _median_steps(slip), _median_steps(const)
+        at = horizon(slip, const)
+        ms, mc = _median_steps(slip, at), _median_steps(const, at)
         ls, lc = _mean(slip, "eval_length"), _mean(const, "eval_length")
         cs, cc = _mean(slip, "cost_of_transport"), _mean(const, "cost_of_transport")
         ok = mc <= SIMILAR * ms and lc >= ls / SIMILAR and (not np.isfinite(cs) or cc <= SIMILAR * cs)
         checks.append(bool(ok))
-        evidence.append(f"{_cell_name(cell)} {sym}: const/slip median steps {_k(mc)}/{_k(ms)}, fresh episode "
-                        f"length {lc:.0f}/{ls:.0f}, CoT {cc:.2f}/{cs:.2f}")
+        evidence.append(f"{_cell_name(cell)} {sym}: {_at(at)}const/slip median steps {_k(mc)}/{_k(ms)}, fresh "
+                        f"episode length {lc:.0f}/{ls:.0f}, CoT {cc:.2f}/{cs:.2f}")
     return _verdict(checks, evidence, claim, "no cell and symmetry with both bounds")
 
 

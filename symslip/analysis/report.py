@@ -378,10 +378,33 @@ def cell_table(rows: list[dict], target: int = STOP_LENGTH) -> list[str]:
 
 def claims_table(claims: list[dict]) -> list[str]:
     """Markdown lines: one row per claim of the paper, its verdict and the figures behind it."""
-    return ["## The paper's claims, checked", "",
-            "Thresholds and definitions: `symslip.analysis.claims` (medians count an unreached seed as never).", "",
+    return [CLAIMS_HEADING, "",
+            "Thresholds and definitions: `symslip.analysis.claims` (medians count an unreached seed as never; "
+            "sample complexity at equal env steps: the fewest any compared seed trained without reaching the "
+            "target).", "",
             "| claim | verdict | figures |", "|---|---|---|"] + \
         [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims]
+
+
+CLAIMS_HEADING = "## The paper's claims, checked"
+
+
+def remark_claims(exp_dir: Path) -> Path:
+    """Check the claims again on a report's ``trials.json`` (no trial folders needed: a committed cell's
+    light copy): rewrite ``claims.json`` and the claims section of ``report/README.md``; returns the page."""
+    out = Path(exp_dir) / "report"
+    if not (out / "trials.json").is_file():
+        raise FileNotFoundError(f"{out / 'trials.json'} not found: run `symslip report {exp_dir}` first")
+    rows = json.loads((out / "trials.json").read_text())
+    claims = check_claims(rows)
+    page = out / "README.md"
+    text = page.read_text()
+    head, found, _ = text.partition(CLAIMS_HEADING)
+    if not found:
+        raise ValueError(f"{page} has no section {CLAIMS_HEADING!r}")
+    page.write_text(head + "\n".join(claims_table(claims)) + "\n")
+    (out / "claims.json").write_text(json.dumps(claims, indent=2))
+    return page
 
 
 def make_report(exp_dir: Path, steps: int = 1000, include: tuple[Path, ...] = ()) -> Path:
