@@ -7,7 +7,7 @@ right by −δ; Solo: the diagonal pairs), δ ∈ ``--offsets``, and the policy 
 (tanh μ) and stochastically (tanh(μ + σ ε)). The gait instrument (:func:`symslip.analysis.gait.gait_metrics`)
 classifies the contacts after the first ``--settle`` steps:
 
-    .venv/bin/python experiments/gait_diagnosis.py experiments/results/time_to_run_solo_0.96/seed1 \\
+    .venv/bin/python experiments/gait_diagnosis.py experiments/results/levers/leg_reward/solo_0.96_leg0/seed1 \\
         --out runs/solo_perturbation.json
 
 Writes a JSON list (run, δ, mode, episode, length, gait class, alternation / pair correlations) and

@@ -198,9 +198,10 @@ COMMITTED = Path(__file__).resolve().parents[1] / "experiments/results"
 RUNNING_POLICY = COMMITTED / "time_to_run_bolt_1.05/seed1/policy.pt"
 """A committed policy that runs on alternating legs: Bolt at 1.05 m/s, the default preset's seed 1 of its
 time-to-run measurement (a 1 000-step evaluation at 120k env steps, 5.5 min on the idle 2-core machine)."""
-TROT_POLICY = COMMITTED / "time_to_run_solo_0.96/seed1/policy.pt"
-"""A committed policy that trots: Solo at 0.96 m/s, the default preset's seed 1 of its time-to-run
-measurement (85k env steps, 4.7 min on the idle 2-core machine)."""
+TROT_POLICY = COMMITTED / "levers/leg_reward/solo_0.96_leg0/seed1/policy.pt"
+"""A committed policy that trots: Solo at 0.96 m/s, seed 1 of the default preset as it was before the trot
+levers took the leg reward (85k env steps, 4.7 min on the idle 2-core machine; 1 000 steps in 5 of 5 fresh
+episodes)."""
 
 
 def cmd_demo(args) -> int:
@@ -262,7 +263,7 @@ def cmd_demo(args) -> int:
           f"{ran['max_episode_steps']}), forward speed {ran['forward_speed']:.2f} m/s, symmetry error "
           f"{ran['symmetry_error']:.1e}, gait {describe_gait(ran['gait'])}; video {ran['video']}, forces {ran['grf']}")
     if args.trot is not None and Path(args.trot).is_file():
-        print(f"\nthe paper's gait, a committed Solo policy of the default preset: {args.trot}")
+        print(f"\nthe paper's gait, a committed Solo policy that trots: {args.trot}")
         trot = evaluate(Path(args.trot), episodes=1, video=out / "trot.mp4", grf=out / "trot_grf.png")
         (out / "trot_eval.json").write_text(json.dumps(trot, indent=2))
         print(f"  {trot['robot']}: {trot['episode_length']:.0f} steps inside the SLIP bound, gait "

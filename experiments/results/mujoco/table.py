@@ -15,6 +15,7 @@ GROUPS = {"bolt_1.05_default": "Bolt 1.05, default preset",
           "time_to_run_bolt_1.05": "Bolt 1.05, default preset (committed)",
           "gait_swing05_clearstart": "Bolt 1.05, default task (committed)",
           "time_to_run_solo_0.96": "Solo 0.96, default preset (committed)",
+          "solo_0.96_leg0": "Solo 0.96, default preset (committed)",
           "gait_sbound": "Solo 0.96, default task (committed)"}
 
 
