@@ -37,6 +37,8 @@ CELLS = ("bolt_1.05", "bolt_2.10", "solo_0.60", "solo_0.96")
 TIME_TO_RUN = ("time_to_run_bolt_1.05", "time_to_run_solo_0.96", "time_to_run_solo12_0.96", "time_to_run_go1_1.10",
                "time_to_run_a1_1.06")
 BOUNDS = {"slip": "SLIP", "const": "constant"}
+SEED_BATCH = ("time_to_run_bolt_1.05_seed_batch",)
+"""Time-to-run folders of seeds trained in one process (a seeds table, no row of the robots table)."""
 SYMMETRIES = ("equivariant", "loss+augment", "none")
 
 
@@ -297,7 +299,7 @@ def tables() -> dict[Path, dict[str, str]]:
     for name in CELLS:
         out[RESULTS / name / "README.md"] = {"variants": variants_table(RESULTS / name),
                                              "trials": trials_table(RESULTS / name)}
-    for name in TIME_TO_RUN:
+    for name in TIME_TO_RUN + SEED_BATCH:
         out[RESULTS / name / "README.md"] = {"seeds": seeds_table(RESULTS / name)}
     out[RESULTS / "levers" / "README.md"] = {"levers": levers_table(RESULTS / "levers")}
     out[RESULTS / "gaits" / "README.md"] = {"gaits": gaits_table(RESULTS / "gaits")}
