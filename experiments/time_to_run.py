@@ -65,7 +65,12 @@ def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
     for key, value in sets.items():
         cmd += ["--set", f"{key}={json.dumps(value)}"]
     run.parent.mkdir(parents=True, exist_ok=True)
-    with open(run.with_suffix(".log"), "a") as log, _lock:
+    _launch(cmd, run.with_suffix(".log"))
+
+
+def _launch(cmd: list[str], log_path: Path) -> None:
+    """Run ``cmd`` (unless stopping), its output appended to ``log_path``; CalledProcessError if it fails."""
+    with open(log_path, "a") as log, _lock:
         if _stopping.is_set():
             return
         child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
@@ -93,18 +98,7 @@ def train_batch(runs: list[Path], preset: str, fields: list[dict], common: dict)
     for key, value in {**common, **{k: v for k, v in fields[0].items() if k != "seed"}}.items():
         cmd += ["--set", f"{key}={json.dumps(value)}"]
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "batch.log", "a") as log, _lock:
-        if _stopping.is_set():
-            return
-        child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        _children.add(child)
-    try:
-        code = child.wait()
-    finally:
-        with _lock:
-            _children.discard(child)
-    if code and not _stopping.is_set():
-        raise subprocess.CalledProcessError(code, cmd)
+    _launch(cmd, out / "batch.log")
 
 
 def stop_runs() -> None:
