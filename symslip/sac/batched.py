@@ -18,7 +18,8 @@ from tensordict import TensorDict
 from torch import Tensor, nn
 
 from symslip.nets.ensemble import ActorEnsemble, CriticEnsemble, Ensemble
-from symslip.sac.update import ActorRegulariser, SACAgent, TwoThreads, _step, tanh_normal_sample
+from symslip.sac.update import (ActorRegulariser, SACAgent, TwoThreads, _step, simultaneous_steps,
+                                 tanh_normal_sample)
 
 Moments = dict[str, dict[str, Tensor]]
 """An Adam's state by moment (``step``, ``exp_avg``, ``exp_avg_sq``), then by parameter name."""
@@ -184,20 +185,11 @@ def batched_sac_update(agent: BatchedAgent, batch: TensorDict, critic: TensorDic
         return {"actor_loss": actor_loss.detach(), "sym_loss": reg.detach(), "alpha_loss": alpha_loss.detach(),
                 "alpha": alpha.squeeze(-1), "entropy": -logp.detach().mean(-1)}
 
-    if not simultaneous:
+    if simultaneous:
+        q_loss, losses = simultaneous_steps(agent, threads, target, critic_step, actor_step)
+    else:
         q_loss = critic_step(target(agent.actor))
         losses = actor_step(agent.critics)
-    elif threads is None:
-        y = target(agent.actor)
-        losses = actor_step(agent.critics)
-        q_loss = critic_step(y)
-    else:
-        threads.snapshot()
-        future = threads.pool.submit(actor_step, threads.critics)
-        try:
-            q_loss = critic_step(target(threads.actor))
-        finally:
-            losses = future.result()
     with torch.no_grad():
         torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
     return {"q_loss": q_loss, **losses}

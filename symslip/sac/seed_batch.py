@@ -21,7 +21,6 @@ from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -29,7 +28,7 @@ from symslip.nets import export
 from symslip.sac.batched import BatchedAgent, batched_sac_update
 from symslip.sac.config import SACConfig
 from symslip.sac.provenance import provenance, record
-from symslip.sac.trainer import EnvFactory, Trainer, curriculum_epsilon, learner_threads
+from symslip.sac.trainer import EnvFactory, Trainer, learner_threads
 from symslip.sac.update import TwoThreads
 
 BATCHED_UPDATES = ("sequential", "simultaneous")
@@ -174,8 +173,6 @@ class SeedBatch:
                    disable=not progress, unit="step", dynamic_ncols=True,
                    desc=f"{trainers[0].meta['robot']} {cfg.symmetry} x{len(trainers)} seeds")
         t0 = [time.perf_counter()] * len(trainers)
-        eps_now: list[float | None] = [None] * len(trainers)
-        rules_now: list[dict] = [{} for _ in trainers]
         try:
             for k in alive:
                 t = trainers[k]
@@ -185,7 +182,7 @@ class SeedBatch:
                     t._restart()
             while alive:
                 for k in alive:
-                    self._collect(k, eps_now, rules_now)
+                    self._collect(k)
                 finished = {}
                 for k in alive:
                     t = trainers[k]
@@ -225,23 +222,11 @@ class SeedBatch:
             torch.set_num_threads(threads)
         return self.stop_reasons
 
-    def _collect(self, k: int, eps_now: list, rules_now: list) -> None:
-        """Seed k's task schedule for its next collector step, and the step begun."""
-        t, cfg = self.trainers[k], self.config
-        eps = curriculum_epsilon(cfg, t.step)
-        if eps is not None and eps != eps_now[k]:
-            t.collector.set_task(epsilon=eps)
-            eps_now[k] = eps
-        for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from)):
-            on = t.step >= start
-            if start and on != rules_now[k].get(rule):
-                t.collector.set_task(**{rule: on})
-                rules_now[k][rule] = on
+    def _collect(self, k: int) -> None:
+        """Seed k's next collector step begun, its actions drawn from its own RNG streams."""
+        t = self.trainers[k]
         with self._seed_rng(k):
-            if t.step < cfg.warmup_steps:
-                actions = t.np_rng.uniform(-1.0, 1.0, (len(t.collector), t.meta["act_dim"])).astype(np.float32)
-            else:
-                actions = t.collector.policy_actions(t.behaviour)
+            actions = t._next_actions()
         t.collector.step_async(actions)
 
     def _after_step(self, k: int, finished: list, t0: list[float]) -> str | None:

@@ -212,6 +212,7 @@ class Trainer:
         self.update_credit = self.elapsed = 0.0
         self.last_stats: dict[str, float] = {}
         self.stop_reason: str | None = None  # set by run()
+        self._task_now: dict = {}  # the task settings given to the envs so far (`_next_actions`)
         self.two_threads: TwoThreads | None = None  # run()'s second learner thread (update="simultaneous")
         self.checkpoint_path: Path | None = None
         self.best_eval_length = -math.inf  # of the periodic evaluation; its policy is RUN/best_policy.pt
@@ -318,6 +319,24 @@ class Trainer:
         if self.behaviour is not self.agent.actor:
             self.behaviour.load_state_dict(export(self.agent.actor).state_dict())
 
+    def _next_actions(self) -> np.ndarray:
+        """The task schedule for the next collector step (the ε curriculum, the bound's rules switched on
+        from their env steps), set where it changes, then the step's actions: uniform in the warm-up, else
+        the behaviour policy's."""
+        cfg, collector = self.config, self.collector
+        eps = curriculum_epsilon(cfg, self.step)
+        if eps is not None and eps != self._task_now.get("epsilon"):  # constant once the curriculum has ended
+            collector.set_task(epsilon=eps)
+            self._task_now["epsilon"] = eps
+        for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from)):
+            on = self.step >= start
+            if start and on != self._task_now.get(rule):  # the bound's curriculum: on from env step `start`
+                collector.set_task(**{rule: on})
+                self._task_now[rule] = on
+        if self.step < cfg.warmup_steps:
+            return self.np_rng.uniform(-1.0, 1.0, (len(collector), self.meta["act_dim"])).astype(np.float32)
+        return collector.policy_actions(self.behaviour)
+
     def _cut_and_save(self, t0: float) -> None:
         """Pay the owed updates, cut the running episodes and save a checkpoint."""
         self._pay_updates()  # only env workers leave updates owed here; saved states never owe one
@@ -383,22 +402,9 @@ class Trainer:
             if self.checkpoint_path is None:
                 self._save()
             self._restart()
-            eps_now, rules_now, stop = None, {}, "steps"
+            stop = "steps"
             while self.step < cfg.total_steps:
-                eps = curriculum_epsilon(cfg, self.step)
-                if eps is not None and eps != eps_now:  # constant once the curriculum has ended
-                    collector.set_task(epsilon=eps)
-                    eps_now = eps
-                for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from)):
-                    on = self.step >= start
-                    if start and on != rules_now.get(rule):  # the bound's curriculum: on from env step `start`
-                        collector.set_task(**{rule: on})
-                        rules_now[rule] = on
-                if self.step < cfg.warmup_steps:
-                    actions = self.np_rng.uniform(-1.0, 1.0, (n, self.meta["act_dim"])).astype(np.float32)
-                else:
-                    actions = collector.policy_actions(self.behaviour)
-                collector.step_async(actions)
+                collector.step_async(self._next_actions())
                 if overlap:
                     self._pay_updates()  # owed for the steps before this one, while the workers step
                 batch = collector.step_wait()

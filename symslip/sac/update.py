@@ -284,20 +284,30 @@ def simultaneous_sac_update(agent: SACAgent, batch: TensorDict, gamma: float, ta
         return actor_alpha_step(agent, batch["obs"], alpha, target_entropy, actor_reg,
                                 lambda o, a: critics(o, a).amin(0), pi_noise)
 
-    if threads is None:  # one after the other, in the order that keeps θ and φ unmoved until read
-        y = target(agent.actor)
-        losses = actor_step(agent.critics)
-        q_loss = critic_step(y)
-    else:
-        threads.snapshot()
-        future = threads.pool.submit(actor_step, threads.critics)
-        try:
-            q_loss = critic_step(target(threads.actor))
-        finally:
-            losses = future.result()
+    q_loss, losses = simultaneous_steps(agent, threads, target, critic_step, actor_step)
     with torch.no_grad():
         torch._foreach_lerp_(list(agent.targets.parameters()), list(agent.critics.parameters()), tau)
     return {"q_loss": q_loss, **losses}
+
+
+def simultaneous_steps(agent: nn.Module, threads: TwoThreads | None, target: Callable[[nn.Module], Tensor],
+                       critic_step: Callable[[Tensor], Tensor], actor_step: Callable[[nn.Module], dict]
+                       ) -> tuple[Tensor, dict]:
+    """(critic_step(target(actor)), actor_step(critics)), every step reading the parameters the update
+    starts from: without ``threads`` one after the other, in the order that keeps θ and φ unmoved until
+    read; with them the actor step on the second thread against the snapshot critics while the critic
+    step, its target from the snapshot actor, runs on this one."""
+    if threads is None:
+        y = target(agent.actor)
+        losses = actor_step(agent.critics)
+        return critic_step(y), losses
+    threads.snapshot()
+    future = threads.pool.submit(actor_step, threads.critics)
+    try:
+        q_loss = critic_step(target(threads.actor))
+    finally:
+        losses = future.result()
+    return q_loss, losses
 
 
 def crossq_update(agent: SACAgent, batch: TensorDict, gamma: float, tau: float, target_entropy: float,
