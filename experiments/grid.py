@@ -70,12 +70,24 @@ def _write_json(path: Path, data: dict) -> None:
     atomic_write(path, lambda f: f.write((json.dumps(data, indent=2) + "\n").encode()))
 
 
+def record_trial(trainer, resumed_from: int | None, node_id: str | None, **extra) -> None:
+    """``trial.json`` of a trained trial: how it ended, its training, its evaluations and where it ran."""
+    from symslip.analysis.curves import eval_rows
+
+    config, evals = trainer.config, eval_rows(trainer.run_dir)["length"].tolist()
+    _write_json(trainer.run_dir / TRIAL_RECORD, {
+        "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
+        "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
+        "stop_eval_length": config.stop_eval_length, "last_eval_length": evals[-1] if evals else None,
+        "best_eval_length": max(evals, default=None), "resumed_from_step": resumed_from, **extra,
+        "node_id": node_id, "hostname": socket.gethostname(), "pid": os.getpid()})
+
+
 def run_trial(spec: dict, node_id: str | None = None) -> dict:
     """Train (or resume) one trial, record how it ended in ``trial.json``, evaluate it into
     ``eval.json``; returns the evaluation metrics. ``node_id``: the Ray node it runs on (recorded)."""
     import torch
 
-    from symslip.analysis.curves import eval_rows
     from symslip.analysis.evaluate import evaluate
     from symslip.sac.checkpoint import latest_checkpoint
     from symslip.sac.trainer import Trainer
@@ -91,13 +103,7 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
         trainer = Trainer(config, run_dir, resume=resume)
         start = trainer.step
         trainer.run(progress=False)
-        evals = eval_rows(run_dir)["length"].tolist()
-        _write_json(run_dir / TRIAL_RECORD, {
-            "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
-            "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
-            "stop_eval_length": config.stop_eval_length, "last_eval_length": evals[-1] if evals else None,
-            "best_eval_length": max(evals, default=None), "resumed_from_step": start if resume else None,
-            "node_id": node_id, "hostname": socket.gethostname(), "pid": os.getpid()})
+        record_trial(trainer, start if resume else None, node_id)
     metrics = evaluate(run_dir, episodes=spec["eval_episodes"])
     _write_json(done, metrics)
     (run_dir / "error.txt").unlink(missing_ok=True)  # a crash before this resume, now run past
@@ -110,7 +116,6 @@ def run_trials_batched(specs: list[dict], node_id: str | None = None) -> dict:
     and evaluate each as :func:`run_trial` does; returns {trial name: evaluation metrics}."""
     import torch
 
-    from symslip.analysis.curves import eval_rows
     from symslip.sac.checkpoint import latest_checkpoint
     from symslip.sac.seed_batch import SeedBatch
 
@@ -125,15 +130,7 @@ def run_trials_batched(specs: list[dict], node_id: str | None = None) -> dict:
         for k, trainer, start in zip(todo, batch.trainers, first):
             if trainer.stop_reason == "diverged":
                 raise RuntimeError(f"{dirs[k].name} diverged at step {trainer.step} (non-finite loss)")
-            evals = eval_rows(dirs[k])["length"].tolist()
-            config = trainer.config
-            _write_json(dirs[k] / TRIAL_RECORD, {
-                "ended": trainer.stop_reason, "step": trainer.step, "elapsed_s": trainer.elapsed,
-                "total_steps": config.total_steps, "time_limit_s": config.time_limit_s,
-                "stop_eval_length": config.stop_eval_length, "last_eval_length": evals[-1] if evals else None,
-                "best_eval_length": max(evals, default=None),
-                "resumed_from_step": start if starts[k] is not None else None, "seeds_in_process": len(todo),
-                "node_id": node_id, "hostname": socket.gethostname(), "pid": os.getpid()})
+            record_trial(trainer, start if starts[k] is not None else None, node_id, seeds_in_process=len(todo))
     return {d.name: run_trial(spec, node_id) for d, spec in zip(dirs, specs)}  # each trained: evaluated only
 
 
