@@ -613,6 +613,34 @@ def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
     assert penalised > 0
 
 
+def test_sync_reward_scales_r_p_by_the_share_of_split_stance_sets():
+    """sync_reward: r(w) = r(0)·(1 − w·share of the stance sets with some but not all feet down), same
+    start and actions (Solo: its diagonal pairs); a biped's one-foot sets are never split."""
+    envs = [make_env("solo", action="pd", epsilon=10.0, clock="legs", sync_reward=w) for w in (0.0, 0.5)]
+    actions = np.random.default_rng(6).uniform(-0.5, 0.5, (120, envs[0].action_space.shape[0]))
+    sets = [np.flatnonzero(envs[1].stance_sets.member == k) for k in (0, 1)]
+    assert sorted(map(len, sets)) == [2, 2]
+    split_steps = 0
+    for env in envs:
+        env.reset(seed=2)
+    for a in actions:
+        (_, r0, t0, _, i0), (_, r1, t1, _, i1) = (env.step(a) for env in envs)
+        assert t0 == t1 and np.array_equal(i0["contacts"], i1["contacts"])
+        c = i1["contacts"]
+        share = sum(0 < c[f].sum() < len(f) for f in sets) / 2
+        assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
+        split_steps += share > 0
+        if t0:
+            break
+    assert split_steps > 0
+    for r0, r1, _, _ in weighted_steps("sync_reward", 2, np.zeros((60, 6)), clock="legs"):
+        assert r1 == r0
+    with pytest.raises(ValueError, match="sync_reward must be in"):
+        make_env("solo", clock="legs", sync_reward=1.5)
+    for env in envs:
+        env.close()
+
+
 def test_leg_scale_is_the_kernel_width():
     """leg_scale=s: k = exp(−‖e‖²/(s·r0)²), so for Bolt's one carrying foot ln k scales as 1/s²;
     a wider kernel still scores a foot far from its target (a tucked leg)."""

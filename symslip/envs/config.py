@@ -11,7 +11,7 @@ from symslip.envs.terms.legs import LEG_REWARD_SCALE, LegReward, SwingReward
 from symslip.envs.terms.observations import CLOCKS, OBSERVATIONS
 from symslip.envs.terms.randomisations import (RandomFriction, RandomLatency, RandomPayload, RandomPush,
                                                RandomStrength)
-from symslip.envs.terms.rewards import FlightReward, StanceReward
+from symslip.envs.terms.rewards import FlightReward, StanceReward, SyncReward
 from symslip.envs.terms.starts import GAIT_STARTS, STARTS
 from symslip.envs.terms.terminations import FlightBound, SpaceTimeBound, StanceBound
 
@@ -67,6 +67,7 @@ class Rewards:
     leg: LegReward | None = None
     swing: SwingReward | None = None
     flight: FlightReward | None = None
+    sync: SyncReward | None = None
 
     def __post_init__(self):
         if self.swing is not None and (self.leg is None or self.leg.clearance <= 0):
@@ -74,7 +75,7 @@ class Rewards:
                              "(on the ground it would reward the off set for touching down in the stance)")
 
     def terms(self) -> list:
-        return [t for t in (self.stance, self.leg, self.swing, self.flight) if t is not None]
+        return [t for t in (self.stance, self.leg, self.swing, self.flight, self.sync) if t is not None]
 
 
 @dataclass(frozen=True)
@@ -144,7 +145,7 @@ class EnvConfig:
                   swing_reward: float = 0.0, leg_lateral: bool = False, randomise_payload: float = 0.0,
                   randomise_friction: tuple[float, float] | None = None, randomise_strength: float = 0.0,
                   randomise_latency: int = 0, randomise_push: float = 0.0, randomise_push_interval_s: float = 3.0,
-                  randomise_push_grace_s: float = 0.0) -> EnvConfig:
+                  randomise_push_grace_s: float = 0.0, sync_reward: float = 0.0) -> EnvConfig:
         """The config of the flat env fields that :class:`symslip.sac.SACConfig` (and ``make_env``)
         use: a weight 0 or False turns a term off; ``leg_clearance``, ``leg_scale`` and ``leg_lateral``
         are the leg reward's options; a randomisation 0 or None is off, ``randomise_push_interval_s``
@@ -162,7 +163,7 @@ class EnvConfig:
                    reference=Reference(reference, float(k_rel), None if apex_height is None else float(apex_height)),
                    observation=Observation(observation, clock),
                    rewards=Rewards(off(float(stance_reward), StanceReward), leg, off(float(swing_reward), SwingReward),
-                                   off(float(flight_reward), FlightReward)),
+                                   off(float(flight_reward), FlightReward), off(float(sync_reward), SyncReward)),
                    terminations=Terminations(SpaceTimeBound(bound, epsilon), StanceBound() if stance_bound else None,
                                              FlightBound() if flight_bound else None),
                    randomisation=_randomisation(randomise_payload, randomise_friction, randomise_strength,

@@ -66,3 +66,27 @@ class FlightReward:
     def bind(self, env: LocomotionEnv) -> RewardTerm:
         w, free = self.weight, airborne(env.reference, env.config.control_hz)
         return lambda r, s: r * (1.0 - w * float(s.contacts.mean())) if free[s.step] else r
+
+
+@dataclass(frozen=True)
+class SyncReward:
+    """``sync_reward=w``: r_P × (1 − w·share of the two stance sets that are split), a set split when
+    some but not all of its feet are on the ground: the feet of a set (a quadruped's diagonal pair)
+    land and lift together, as the SLIP's one leg does. A one-foot set (a biped's) is never split.
+    A reflection maps the sets onto the sets, so the share is mirror-invariant."""
+
+    weight: float
+    name: ClassVar[str] = "sync_reward"
+    gait: ClassVar[bool] = True
+
+    def __post_init__(self):
+        check_weight(self.name, self.weight)
+
+    def bind(self, env: LocomotionEnv) -> RewardTerm:
+        w, sets = self.weight, [np.flatnonzero(env.stance_sets.member == k) for k in (0, 1)]
+
+        def split(contacts: np.ndarray) -> float:
+            return sum(0.0 < contacts[f].sum() < len(f) for f in sets) / 2.0
+
+        return lambda r, s: r * (1.0 - w * split(s.contacts))
+
