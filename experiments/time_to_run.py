@@ -52,20 +52,34 @@ def parse_variant(text: str) -> tuple[str, str, dict]:
     return label, preset, parse_set(items, f"--variant {label}")
 
 
-def train_one(run: Path, preset: str, fields: dict, common: dict) -> None:
-    """Start (or resume) one run through the CLI; its log goes to RUN.log."""
+def train_one(run: Path, preset: str, fields: dict, common: dict, train_on: int = 0) -> None:
+    """Start (or resume) one run through the CLI; its log goes to RUN.log. With ``train_on`` > 0 a run
+    that reached a 1 000-step evaluation then trains that many env steps more (:func:`train_further`)."""
     sets = {**common, **fields}
-    if (run / "policy.pt").is_file():
+    if not (run / "policy.pt").is_file():
+        cmd = [SYMSLIP, "train", "--no-progress"]
+        if (run / "checkpoints" / "latest").is_file():
+            cmd += ["--resume", str(run)]
+        else:
+            cmd += ["--preset", preset, "--out", str(run)]
+        for key, value in sets.items():
+            cmd += ["--set", f"{key}={json.dumps(value)}"]
+        run.parent.mkdir(parents=True, exist_ok=True)
+        _launch(cmd, run.with_suffix(".log"))
+    if train_on and (run / "policy.pt").is_file():
+        train_further(run, train_on)
+
+
+def train_further(run: Path, steps: int) -> None:
+    """Train a run that first reached a 1 000-step evaluation at env step N on to N + ``steps`` env steps
+    (no early stop; its budget still holds), so that the final policy assessed is the one a fixed
+    budget gives, not the first that passed; nothing when it did not reach 1 000 or is there already."""
+    rows = eval_rows(run)
+    reach = first_reach(rows, THRESHOLDS[-1])
+    if reach is None or rows[-1]["step"] >= reach["step"] + steps:
         return
-    cmd = [SYMSLIP, "train", "--no-progress"]
-    if (run / "checkpoints" / "latest").is_file():
-        cmd += ["--resume", str(run)]
-    else:
-        cmd += ["--preset", preset, "--out", str(run)]
-    for key, value in sets.items():
-        cmd += ["--set", f"{key}={json.dumps(value)}"]
-    run.parent.mkdir(parents=True, exist_ok=True)
-    _launch(cmd, run.with_suffix(".log"))
+    _launch([SYMSLIP, "train", "--no-progress", "--resume", str(run), "--set", "stop_eval_length=0",
+             "--set", f"total_steps={reach['step'] + steps}"], run.with_suffix(".log"))
 
 
 def _launch(cmd: list[str], log_path: Path) -> None:
@@ -304,6 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per run (default: this machine's cores divided among the jobs)")
     p.add_argument("--final-episodes", type=int, default=5)
+    p.add_argument("--train-on", type=int, default=0, metavar="STEPS",
+                   help="after a run's first 1 000-step evaluation, train it this many env steps more and assess "
+                        "that final policy (default 0: the policy of that evaluation)")
     p.add_argument("--quick", action="store_true", help="smoke size: 1 seed, 90 s, default vs paper")
     p.add_argument("--summarise-only", action="store_true",
                    help="train nothing; summarise the finished runs (policy.pt) of the given variants and seeds")
@@ -312,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.seeds, args.budget_s, args.eval_interval = 1, 90.0, 2000
         args.variant = args.variant or ["paper=paper", "default=default"]
+    if args.batch and args.train_on:
+        p.error("--train-on trains each run on alone; it does not combine with --batch")
     variants = [parse_variant(v) for v in (args.variant or ["paper=paper", "default=default"])]
     common = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "total_steps": args.steps,
               "time_limit_s": args.budget_s, "eval_interval": args.eval_interval, "stop_eval_length": 1000,
@@ -328,7 +347,8 @@ def main(argv: list[str] | None = None) -> int:
                                        [jobs[i][2] for i in group], common)
                            for group in np.array_split(np.arange(len(jobs)), len(variants))]
             else:
-                futures = [pool.submit(train_one, run, preset, fields, common) for run, preset, fields in jobs]
+                futures = [pool.submit(train_one, run, preset, fields, common, args.train_on)
+                           for run, preset, fields in jobs]
             for future in futures:
                 future.result()
         except KeyboardInterrupt:
@@ -339,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             pool.shutdown()
     summary = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "budget_s": args.budget_s,
-               "jobs": args.jobs, "command": " ".join(sys.argv), "variants": {}}
+               "jobs": args.jobs, "train_on": args.train_on, "command": " ".join(sys.argv), "variants": {}}
     for (label, _, _), group in zip(variants, np.array_split(np.arange(len(jobs)), len(variants))):
         done = [i for i in group if (jobs[i][0] / "policy.pt").is_file()]
         summary["variants"][label] = {str(jobs[i][2]["seed"]): summarise(jobs[i][0], args.final_episodes)

@@ -534,6 +534,26 @@ def test_time_to_run_reads_first_crossings_and_variants(tmp_path):
     assert ttr.first_reach(rows, 500) is None
 
 
+def test_time_to_run_trains_a_run_on_from_its_first_1000_step_evaluation(tmp_path, monkeypatch):
+    """--train-on N: a run that first reached 1 000 at env step R resumes with no early stop up to
+    R + N; nothing for a run that never reached 1 000 or that is there already."""
+    ttr = load_time_to_run()
+    launched = []
+    monkeypatch.setattr(ttr, "_launch", lambda cmd, log: launched.append(cmd))
+    run = tmp_path / "run"
+    run.mkdir()
+    header = "step,wall_s,length,min_length,max_length,return\n"
+    (run / "eval.csv").write_text(header + "5000,10,400,300,500,1\n10000,20,1000,1000,1000,2\n")
+    ttr.train_further(run, 50_000)
+    assert launched == [[ttr.SYMSLIP, "train", "--no-progress", "--resume", str(run), "--set", "stop_eval_length=0",
+                         "--set", "total_steps=60000"]]
+    (run / "eval.csv").write_text(header + "5000,10,400,300,500,1\n10000,20,1000,1000,1000,2\n60000,90,980,950,1000,2\n")
+    ttr.train_further(run, 50_000)
+    (run / "eval.csv").write_text(header + "5000,10,400,300,500,1\n10000,20,900,800,1000,2\n")
+    ttr.train_further(run, 50_000)
+    assert len(launched) == 1
+
+
 def test_time_to_run_spread_is_mean_and_std_across_seeds():
     ttr = load_time_to_run()
     gait = lambda z, corr, name: {"episode_length": 1000.0, "periodicity_z": z,  # noqa: E731
