@@ -96,6 +96,23 @@ def test_standing_under_pd_agrees_with_pybullet(solo):
     sims[0].close()
 
 
+def test_split_runs_finer_mujoco_steps_over_the_same_time(solo):
+    """``split=k``: the MuJoCo timestep is physics_dt / k and a physics step advances physics_dt; in
+    flight the split simulation follows the unsplit one to the integration error."""
+    robot, rs = solo
+    one, four = MujocoSimulation(rs), MujocoSimulation(rs, MujocoConfig(split=4))
+    assert four.mj_model.opt.timestep == pytest.approx(one.mj_model.opt.timestep / 4, rel=1e-12)
+    q = pin.neutral(one.model)
+    q[2], q[7:] = 1.0, robot.nominal_posture
+    v = np.random.default_rng(2).normal(size=one.model.nv)
+    for s in (one, four):
+        s.set_state(q, v)
+        s.step_pd(robot.nominal_posture, robot.pd.kp, robot.pd.kd, robot.limits.torque, 5)
+    assert four.data.time == pytest.approx(one.data.time, rel=1e-12) and one.data.time == pytest.approx(0.005)
+    (q1, v1), (q4, v4) = one.get_state(), four.get_state()
+    assert np.abs(q4 - q1).max() < 1e-3 and 0 < np.abs(v4 - v1).max() < 3e-2
+
+
 def test_observation_from_a_mujoco_state_is_pybullets():
     """The env's observation of a state is the same whichever simulator holds that state."""
     pb = make_env("solo", **DEFAULT_SOLO)
@@ -145,6 +162,8 @@ def test_mujoco_env_is_mirror_symmetric():
 def test_bad_settings_and_simulator_are_one_line_errors(capsys):
     with pytest.raises(ValueError, match="unknown MuJoCo cone 'round'"):
         MujocoConfig(cone="round")
+    with pytest.raises(ValueError, match="split must be a positive integer, got 0"):
+        MujocoConfig(split=0)
     assert main(["eval", "no_such_run", "--simulator", "bullet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "symslip eval: error: unknown --simulator 'bullet'; valid: pybullet, mujoco"

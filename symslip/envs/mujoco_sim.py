@@ -36,8 +36,10 @@ class MujocoConfig:
     elliptic friction cone and the no-slip pass (MuJoCo's soft friction, the pyramidal cone's the
     most, lets loaded feet creep at 10–40 mm/s where PyBullet's stick at ~3 mm/s, and Solo's trot
     drifts out of the bound's lateral band). A foot is reported touching
-    within :data:`PYBULLET_TOUCH_DISTANCE`, as PyBullet reports it. :func:`mujoco_defaults` gives
-    MuJoCo's own contact settings."""
+    within :data:`PYBULLET_TOUCH_DISTANCE`, as PyBullet reports it. ``split`` runs each physics step
+    as that many MuJoCo steps: ``split=4`` brings Bolt's SLIP-bound count to PyBullet's, ``split=4,
+    dampratio=2`` Solo's nearest (docs/robustness.md). :func:`mujoco_defaults` gives MuJoCo's own
+    contact settings."""
 
     physics_dt: float = 1.0 / 1000.0
     foot_radius: float = 0.017
@@ -52,6 +54,7 @@ class MujocoConfig:
     noslip_iterations: int = 10  # MuJoCo's no-slip pass (0: off, soft friction that lets stance feet creep)
     impratio: float = 1.0  # friction-to-normal impedance ratio (> 1: harder friction; elliptic cone only)
     touch_distance: float = PYBULLET_TOUCH_DISTANCE
+    split: int = 1  # MuJoCo steps per physics step (timestep physics_dt / split; torques held over them)
 
     def __post_init__(self):
         for name, value, valid in (("cone", self.cone, CONES), ("integrator", self.integrator, INTEGRATORS)):
@@ -59,6 +62,8 @@ class MujocoConfig:
                 raise ValueError(f"unknown MuJoCo {name} {value!r}; valid: {', '.join(valid)}")
         if not (self.physics_dt > 0 and self.timeconst > 0 and self.touch_distance >= 0):
             raise ValueError("physics_dt and timeconst must be > 0 and touch_distance >= 0")
+        if not (isinstance(self.split, int) and self.split >= 1):
+            raise ValueError(f"split must be a positive integer, got {self.split!r}")
 
 
 def mujoco_defaults(config: MujocoConfig = MujocoConfig()) -> MujocoConfig:
@@ -110,7 +115,8 @@ class MujocoSimulation(FootQueries):
         plane.contype, plane.conaffinity, plane.condim = 0, 1, 3
         plane.friction, plane.solref, plane.solimp = [config.friction, 0.0, 0.0], solref, list(config.solimp)
         opt = spec.option
-        opt.timestep, opt.gravity, opt.iterations = config.physics_dt, [0.0, 0.0, -config.gravity], config.iterations
+        opt.timestep, opt.gravity = config.physics_dt / config.split, [0.0, 0.0, -config.gravity]
+        opt.iterations = config.iterations
         opt.noslip_iterations, opt.impratio = config.noslip_iterations, config.impratio
         opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[config.cone]
         opt.integrator = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -172,7 +178,7 @@ class MujocoSimulation(FootQueries):
         d = self.data
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._dadr] = torque
-        for _ in range(substeps):
+        for _ in range(substeps * self.config.split):
             self._mj.mj_step(self.mj_model, d)
 
     def step_pd(self, target: np.ndarray, kp: np.ndarray, kd: np.ndarray, tau_max: np.ndarray,
@@ -184,7 +190,8 @@ class MujocoSimulation(FootQueries):
         for _ in range(substeps):
             tau = np.clip(kp * (target - d.qpos[self._qadr]) - kd * d.qvel[self._dadr], -tau_max, tau_max)
             d.qfrc_applied[self._dadr] = tau
-            self._mj.mj_step(self.mj_model, d)
+            for _ in range(self.config.split):
+                self._mj.mj_step(self.mj_model, d)
             total += tau
         return total / substeps
 

@@ -1,5 +1,5 @@
 """The policies of this folder's tables played in MuJoCo (symslip.analysis.mujoco_playback on
-symslip.envs.mujoco_sim, four contact settings), beside
+symslip.envs.mujoco_sim, seven contact settings), beside
 their PyBullet episodes from the same starts (the unperturbed rows of <robot>/robustness.json):
 mujoco.json and mujoco.md.
 
@@ -22,9 +22,12 @@ from symslip.envs.mujoco_sim import MujocoConfig, mujoco_defaults
 HERE = Path(__file__).resolve().parent
 ROBOTS = {"bolt_1.05": "bolt_1.05_default", "solo_0.96": "solo_0.96_default"}
 SETTINGS = {"MuJoCo's own contacts (solref 20 ms, pyramidal cone)": mujoco_defaults(),
-            "solref 5 ms, pyramidal cone": MujocoConfig(timeconst=0.005, cone="pyramidal"),
-            "solref 2 ms, pyramidal cone": MujocoConfig(cone="pyramidal"),
-            "solref 2 ms, elliptic cone, no no-slip pass": MujocoConfig(noslip_iterations=0)}
+            "solref 5 ms, pyramidal cone, no-slip pass": MujocoConfig(timeconst=0.005, cone="pyramidal"),
+            "solref 2 ms, pyramidal cone, no-slip pass": MujocoConfig(cone="pyramidal"),
+            "solref 2 ms, elliptic cone, no no-slip pass": MujocoConfig(noslip_iterations=0),
+            "`MujocoConfig()` (solref 2 ms, elliptic cone, no-slip pass)": MujocoConfig(),
+            "`MujocoConfig()`, 0.25 ms MuJoCo steps (split 4)": MujocoConfig(split=4),
+            "`MujocoConfig()`, split 4, solref damping ratio 2": MujocoConfig(split=4, dampratio=2.0)}
 
 
 def line(label: str, episodes: list[dict], reference: list[dict]) -> str:
