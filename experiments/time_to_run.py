@@ -10,7 +10,9 @@ transport and forward speed.
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
 at a time, one per core: wall-clock figures then compare only within one invocation); ``--batch``
 trains each variant's seeds in one process with one batched update (:mod:`symslip.sac.seed_batch`),
-each seed's wall-clock then the batch's. Re-running the
+each seed's wall-clock then the batch's; ``--train-on N`` trains each run that reached a 1 000-step
+evaluation N env steps further and assesses that final policy (a fixed budget's, not the first that
+passed). Re-running the
 same command resumes unfinished runs and skips finished ones; SIGTERM or Ctrl-C stops the runs in
 training (SIGTERM to each; rerun, it resumes from its last periodic checkpoint) and starts no more. Writes ``OUT/summary.json``,
 ``OUT/summary.md`` (the table and the gait spread across seeds) and ``OUT/time_to_run.png`` (eval
