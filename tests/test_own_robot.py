@@ -111,6 +111,29 @@ def test_every_card_mirrors_its_mdp_with_the_default_levers_and_its_actor_is_equ
     mirrored start and mirrored actions give the mirrored rollout over 120 steps of consecutive
     episodes, for every group element; an equivariant actor keeps its symmetry error <= 1e-5 on
     the states visited. The simulation carries the URDF's whole mass (no link given PyBullet's 1 kg)."""
+    assert_mirrored_mdp(name)
+
+
+CARDED = ("a1_description/urdf/a1.urdf", "anymal_b_simple_description/robots/anymal-kinova.urdf",
+          "anymal_b_simple_description/robots/anymal.urdf", "anymal_c_simple_description/urdf/anymal.urdf",
+          "b1_description/urdf/b1-z1.urdf", "b1_description/urdf/b1.urdf", "bolt_description/robots/bolt.urdf",
+          "go1_description/urdf/go1.urdf", "go2_description/urdf/go2.urdf", "hyq_description/robots/hyq_no_sensors.urdf",
+          "laikago_description/urdf/laikago.urdf", "solo_description/robots/solo.urdf",
+          "solo_description/robots/solo12.urdf")
+"""The example-robot-data URDFs `symslip card` writes a card for (the others: a one-line error, tested below)."""
+
+
+@pytest.mark.parametrize("urdf", CARDED)
+def test_cards_symslip_card_writes_mirror_their_mdp_with_the_default_levers(urdf, tmp_path):
+    """Every card `symslip card` writes passes the same mirror test, given by path (the default
+    preset's levers by its gait kind)."""
+    card = tmp_path / "robot.yaml"
+    assert run(["card", str(ERD / urdf), "--out", str(card)])[0] == 0
+    assert_mirrored_mdp(str(card))
+
+
+def assert_mirrored_mdp(name: str) -> None:
+    """The mirror test of a card (by name or path): see the test above."""
     robot = load_robot(name)
     config = preset_config("default", robot=name, bound="slip")
     speed = robot.speeds[-1]
@@ -154,9 +177,7 @@ def test_every_example_robot_data_urdf_gives_a_card_or_names_what_is_unsupported
         else:
             assert rc == 2 and err.count("\n") == 1 and str(path) in err, (rel, err)
             assert any(w in err for w in CARD_OR_UNSUPPORTED), (rel, err)
-    assert {*WRITTEN.values(), "solo_description/robots/solo12.urdf", "bolt_description/robots/bolt.urdf",
-            "anymal_c_simple_description/urdf/anymal.urdf", "hyq_description/robots/hyq_no_sensors.urdf",
-            "b1_description/urdf/b1.urdf", "laikago_description/urdf/laikago.urdf"} <= cards
+    assert cards == set(CARDED)
 
 
 def test_a_urdf_whose_meshes_are_missing_gives_a_card_and_simulates(tmp_path):
