@@ -79,6 +79,10 @@ ROBOT_OVERRIDES: dict[tuple[str, str], dict] = {
     # Bolt with SLIP: batches of 128 (1.23x the env steps/s end to end; Bolt's env steps to running about
     # the same). Solo keeps 256: with 128 its seeds 0-2 took 15-50k more env steps.
     ("bolt", "slip"): {"batch_size": 128},
+    # Unitree Go1 with SLIP: the flight bound's soft form. Without it 3 of 5 seeds kept the diagonal pairs
+    # only loosely (one foot of the carrying pair landing apart); with it every seed that reached a 1 000-step
+    # evaluation trotted (experiments/results/time_to_run_go1_1.10/).
+    ("go1", "slip"): {"flight_reward": 0.5},
 }
 """Fields by (the card's name, bound), where a measurement showed they pay."""
 
