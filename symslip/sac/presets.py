@@ -17,8 +17,9 @@ alternating legs); ``default-batch256`` is ``default`` without the per-robot ove
 256, the configuration of the committed grids); ``default-no-gait-levers`` is ``default`` without the
 gait levers. ``robust`` is ``default`` with a moderate domain randomisation in its training envs (payload
 ±20 % of the robot's mass, ground friction 0.5–1.2, motor strength ±10 %, 0–1 control steps of latency,
-a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it); it is
-not yet measured: no training run has shown what it costs in env steps or buys in survival. Any other
+a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it); on Bolt
+it costs env steps to running and makes the gait steadier under small and lateral pushes, not yet under a
+0.3 m/s backward one (docs/levers.md). Any other
 configuration is reproduced from a run's ``config.json`` (``symslip train --config FILE``)."""
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ PRESET_HELP: dict[str, str] = {
     "default": "the best measured: equivariant SAC, PD targets, the gait levers of the card's gait kind",
     "default-batch256": "default without the per-robot overrides (Bolt's batch 256: the committed grids)",
     "default-no-gait-levers": "default without the gait levers",
-    "robust": "default with payload, friction, strength, latency and push randomisation (not yet measured)",
+    "robust": "default with payload, friction, strength, latency and push randomisation (steadier under pushes)",
 }
 """What each preset is, in a few words (``symslip train --help``)."""
 
