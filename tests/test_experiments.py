@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 import torch
 
+import symslip
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"total_steps": 300, "warmup_steps": 150, "batch_size": 32, "max_episode_steps": 100,
         "checkpoint_interval": 100, "log_interval": 100}
@@ -619,6 +621,7 @@ def test_time_to_run_names_the_machines_that_trained_each_seed(tmp_path):
     assert f"{kind} then Other CPU (AVX512, {here['cores']} cores, torch {torch.__version__}): default 1;" in line
     assert line.endswith("not recorded (trained before provenance.json): none 0.")
     assert here["matmul_gflops"] > 0 and here["load_average"] >= 0
+    assert here["symslip"]["version"] == symslip.__version__  # the code that ran, not a stale install's metadata
     state = ttr.machine_state(summary)  # run b's two starts, run c none
     assert state.startswith("Machine state at each start") and "none 0" not in state
     assert f"default 0: {here['matmul_gflops']:.0f} GFLOP/s, load {here['load_average']:.1f} |" in state

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from symslip import __version__
 from symslip.sac.checkpoint import atomic_write
 
 FILE = "provenance.json"
@@ -100,7 +101,7 @@ def provenance(step: int, threads: int, device: str = "cpu") -> dict:
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "python": platform.python_version(), "platform": platform.platform(),
-        "symslip": {"version": _version("symslip"), "git": git_commit()},
+        "symslip": {"version": __version__, "git": git_commit()},  # the code run, not an install's metadata
         "packages": {name: _version(name) for name in PACKAGES},
         "env": {name: os.environ[name] for name in NUMERIC_ENV if name in os.environ},
         "load_average": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
