@@ -6,6 +6,8 @@ transport and forward speed.
     .venv/bin/python experiments/time_to_run.py --robot bolt --speed 1.05 --seeds 3 --budget-s 1800 \\
         --variant paper=paper --variant default=default --out runs/ttr_bolt
     .venv/bin/python experiments/time_to_run.py --quick          # a 2-minute smoke run of the instrument
+    .venv/bin/python experiments/time_to_run.py --robot solo --speed 0.96 --seeds 5 --ablate default \
+        --steps 300000 --budget-s 0 --out runs/ablation_solo     # the default less each lever, equal env steps
 
 A variant is ``LABEL=PRESET[,field=value,...]``. Runs train one after another (``--jobs 2`` runs two
 at a time, one per core: wall-clock figures then compare only within one invocation); ``--batch``
@@ -187,6 +189,37 @@ def _summarise(run: Path, final_eval_episodes: int) -> dict:
             "final": final, "gait": gait["properties"], "profile": gait["profile"], "gait_version": gait["version"]}
 
 
+def ablation_variants(preset: str, robot: str, bound: str) -> list[tuple[str, str, dict]]:
+    """``preset`` itself and, one variant each, ``preset`` less each of its levers (``no-<lever>``:
+    the lever's fields at the paper's values, :func:`symslip.sac.presets.ablations`)."""
+    from symslip.sac.presets import ablations
+
+    return [(preset, preset, {})] + [(f"no-{slug}", preset, off)
+                                     for slug, off in ablations(preset, robot=robot, bound=bound).items()]
+
+
+def variants_table(summary: dict) -> str:
+    """Markdown: one row per variant, its seeds together: how many reached a 1 000-step evaluation, the
+    median (and range of) env steps it took them, the fresh episodes that lasted 1 000 steps, the gaits."""
+    from symslip.sac.presets import LEVERS
+
+    lines = ["| variant | what it changes | seeds → 1 000 | env steps to 1 000: median (range) "
+             "| fresh episodes of 1 000 | gaits |", "|---|---|---|---|---|---|"]
+    for label, seeds in summary["variants"].items():
+        steps = sorted(s["reach"]["1000"]["step"] for s in seeds.values() if s["reach"]["1000"])
+        lengths = [n for s in seeds.values() for n in s["final"]["episode_lengths"]]
+        gaits: dict[str, int] = {}
+        for s in seeds.values():
+            gaits[s["gait"].get("gait", "—")] = gaits.get(s["gait"].get("gait", "—"), 0) + 1
+        slug = label[len("no-"):] if label.startswith("no-") else None
+        what = f"without {LEVERS[slug][0]}" if slug in LEVERS else "—"
+        median = (f"{np.median(steps) / 1e3:.0f}k ({steps[0] / 1e3:.0f}k–{steps[-1] / 1e3:.0f}k)" if steps else "—")
+        lines.append(f"| {label} | {what} | {len(steps)} / {len(seeds)} | {median} "
+                     f"| {sum(n >= 1000 for n in lengths)} / {len(lengths)} "
+                     f"| {', '.join(f'{g} ×{k}' for g, k in sorted(gaits.items()))} |")
+    return "\n".join(lines)
+
+
 def coordination(g: dict) -> str:
     """The gait rollout's alternation fraction (bipeds: successive touch-downs by the other foot alone;
     quadrupeds: by the other diagonal pair) and, for quadrupeds, the diagonal pairs' contact correlation."""
@@ -323,6 +356,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-on", type=int, default=0, metavar="STEPS",
                    help="after a run's first 1 000-step evaluation, train it this many env steps more and assess "
                         "that final policy (default 0: the policy of that evaluation)")
+    p.add_argument("--ablate", metavar="PRESET", default=None,
+                   help="variants: PRESET and PRESET less each of its levers in turn (no-<lever>, symslip.sac.presets.LEVERS)")
     p.add_argument("--quick", action="store_true", help="smoke size: 1 seed, 90 s, default vs paper")
     p.add_argument("--summarise-only", action="store_true",
                    help="train nothing; summarise the finished runs (policy.pt) of the given variants and seeds")
@@ -333,7 +368,13 @@ def main(argv: list[str] | None = None) -> int:
         args.variant = args.variant or ["paper=paper", "default=default"]
     if args.batch and args.train_on:
         p.error("--train-on trains each run on alone; it does not combine with --batch")
-    variants = [parse_variant(v) for v in (args.variant or ["paper=paper", "default=default"])]
+    if args.ablate is not None and args.variant:
+        p.error("--ablate makes the variants; it does not combine with --variant")
+    try:
+        variants = (ablation_variants(args.ablate, args.robot, args.bound) if args.ablate is not None else
+                    [parse_variant(v) for v in (args.variant or ["paper=paper", "default=default"])])
+    except ValueError as e:
+        p.error(str(e))
     common = {"robot": args.robot, "speed": args.speed, "bound": args.bound, "total_steps": args.steps,
               "time_limit_s": args.budget_s, "eval_interval": args.eval_interval, "stop_eval_length": 1000,
               "checkpoint_interval": 50_000,
@@ -368,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
                                       for i in done}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    md = table(summary) + "\n\nGait of the final policies across seeds (one deterministic 1 000-step rollout each; " \
+    md = table(summary) + "\n\nBy variant:\n\n" + variants_table(summary) + "\n\nGait of the final policies across seeds (one deterministic 1 000-step rollout each; " \
         "—: not measurable, the episode is shorter than one SLIP period + 20 steps, or for the gait class and " \
         "alternation than 300 steps; gait classes, alternation, double support and the peak GRF ratio (per-leg peak " \
         "vertical force against the SLIP reference's) as defined in symslip/analysis/gait.py):\n\n" + spread(summary) \

@@ -556,6 +556,43 @@ def test_time_to_run_trains_a_run_on_from_its_first_1000_step_evaluation(tmp_pat
     assert len(launched) == 1
 
 
+def test_time_to_run_ablates_each_lever_of_the_preset_and_tables_the_variants():
+    from symslip.sac import SACConfig, preset_config
+    from symslip.sac.presets import LEVERS, PRESETS
+
+    ttr = load_time_to_run()
+    paper = SACConfig()
+    for robot in ("bolt", "solo"):
+        variants = ttr.ablation_variants("default", robot, "slip")
+        assert variants[0] == ("default", "default", {})
+        full = preset_config("default", robot=robot)
+        for label, preset, off in variants[1:]:
+            lever = LEVERS[label[len("no-"):]]
+            assert preset == "default" and set(off) <= set(lever[1])
+            less = preset_config(preset, robot=robot, **off)
+            changed = {f for f in SACConfig.__dataclass_fields__ if getattr(less, f) != getattr(full, f)}
+            assert changed == set(off) and all(getattr(less, f) == getattr(paper, f) for f in off), label
+        # every field the preset sets away from the paper's is some lever's, or no lever (the symmetry, the bookkeeping)
+        levers = {f for _, fields in LEVERS.values() for f in fields}
+        away = {f for f in SACConfig.__dataclass_fields__ if getattr(full, f) != getattr(paper, f)}
+        bookkeeping = {"symmetry", "threads", "eval_interval", "preset"} | ({"robot"} if robot != paper.robot else set())
+        assert away - levers == bookkeeping
+    labels = [v[0] for v in ttr.ablation_variants("default", "bolt", "slip")]
+    assert {"no-clock", "no-feasible-reference", "no-swing-reward", "no-simultaneous"} <= set(labels)
+    assert "no-swing-reward" not in [v[0] for v in ttr.ablation_variants("default", "solo", "slip")]  # not Solo's
+    assert "no-randomisation" in [v[0] for v in ttr.ablation_variants("robust", "bolt", "slip")]
+    assert PRESETS["default"]["update"] == "simultaneous"
+
+    def seed(step, lengths, gait):
+        return {"reach": {"1000": {"step": step, "wall_s": 1.0} if step else None},
+                "final": {"episode_lengths": lengths}, "gait": {"gait": gait} if gait else {}}
+    summary = {"variants": {"default": {"0": seed(120_000, [1000] * 5, "run"), "1": seed(100_000, [1000, 400], "run")},
+                            "no-clock": {"0": seed(None, [90, 80], None), "1": seed(300_000, [1000], "irregular")}}}
+    rows = ttr.variants_table(summary).splitlines()
+    assert rows[2] == "| default | — | 2 / 2 | 110k (100k–120k) | 6 / 7 | run ×2 |"
+    assert rows[3] == "| no-clock | without the gait clock | 1 / 2 | 300k (300k–300k) | 1 / 3 | irregular ×1, — ×1 |"
+
+
 def test_time_to_run_spread_is_mean_and_std_across_seeds():
     ttr = load_time_to_run()
     gait = lambda z, corr, name: {"episode_length": 1000.0, "periodicity_z": z,  # noqa: E731

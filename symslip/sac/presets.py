@@ -87,7 +87,6 @@ ROBOT_OVERRIDES: dict[tuple[str, str], dict] = {
 }
 """Fields by (the card's name, bound), where a measurement showed they pay."""
 
-
 def _card(robot: str) -> tuple[str, str | None] | None:
     """(name, gait kind) of a robot card given by name or path; None when there is no such card
     (SACConfig then names the problem)."""
@@ -129,3 +128,44 @@ def preset_config(name: str = DEFAULT_PRESET, **fields) -> SACConfig:
     """The SACConfig of preset ``name`` for ``fields["robot"]`` and ``fields["bound"]`` (default Bolt,
     SLIP) with ``fields`` changed on top (:func:`resolve_preset`)."""
     return resolve_preset(name, **fields)[0]
+
+
+LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "clock": ("the gait clock", ("clock",)),
+    "stance-bound": ("the stance bound", ("stance_bound",)),
+    "leg-reward": ("the leg reward (and what rests on it: its clearance and lateral term, the swing reward)",
+                   ("leg_reward", "leg_clearance", "leg_lateral", "swing_reward")),
+    "leg-lateral": ("the leg reward's lateral term", ("leg_lateral",)),
+    "leg-clearance": ("the leg reward's clearance (and the swing reward, whose path needs it)",
+                      ("leg_clearance", "swing_reward")),
+    "swing-reward": ("the swing reward", ("swing_reward",)),
+    "flight-reward": ("the flight bound's soft form", ("flight_reward",)),
+    "feasible-reference": ("the feasible SLIP reference", ("reference",)),
+    "pd": ("PD targets as actions", ("action",)),
+    "joint-velocity": ("joint velocities in the observation", ("observation",)),
+    "flight-start": ("flight starts", ("start",)),
+    "pink-noise": ("pink exploration noise", ("exploration",)),
+    "n-step": ("n-step returns", ("n_step",)),
+    "layer-norm": ("the critics' LayerNorm", ("critic_norm",)),
+    "curriculum": ("the ε curriculum", ("epsilon_start", "curriculum_steps")),
+    "simultaneous": ("the simultaneous update", ("update",)),
+    "lr": ("the larger step size", ("lr",)),
+    "envs": ("8 envs at 0.25 updates per env step", ("n_envs", "utd_ratio")),
+    "batch": ("the robot's batch size", ("batch_size",)),
+    "randomisation": ("the domain randomisation", ("randomise_payload", "randomise_friction", "randomise_strength",
+                                                  "randomise_latency", "randomise_push", "randomise_push_grace_s")),
+}
+"""The levers a preset sets, by slug: what each is and the fields that carry it. An ablation sets a lever's
+fields back to the paper's (SACConfig's defaults): :func:`ablations`."""
+
+
+def ablations(preset: str = DEFAULT_PRESET, **fields) -> dict[str, dict]:
+    """For each lever of :data:`LEVERS` that preset ``preset`` (for ``fields``' robot and bound) has on,
+    the fields that switch it off: those of its fields away from the paper's, at the paper's values."""
+    config, paper = preset_config(preset, **fields), SACConfig()
+    out = {}
+    for slug, (_, names) in LEVERS.items():
+        off = {n: getattr(paper, n) for n in names if getattr(config, n) != getattr(paper, n)}
+        if off:
+            out[slug] = off
+    return out
