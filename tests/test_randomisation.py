@@ -162,6 +162,23 @@ def test_off_by_default_and_the_robust_preset():
         {k: v for k, v in config.to_dict().items() if not k.startswith("randomise_")}
 
 
+def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
+    fields = {"randomise_push": 0.01, "randomise_push_grace_s": 2.0, "clock": "legs", "stance_bound": True}
+    ends = {}
+    for rules in (False, True):
+        env = make_env("bolt", **fields, randomise_push_grace_rules=rules)
+        env.reset(seed=3)
+        env.unwrapped.randomisers["randomise_push"].pushes = {0: np.zeros(3)}  # a push of nothing at step 0: 2 s of grace
+        for t in range(300):
+            *_, term, trunc, info = env.step(np.zeros(6))
+            if term or trunc:
+                ends[rules] = (t, info["violated"])
+                break
+        env.close()
+    assert ends[False][1] == ("stance_legs",) and ends[False][0] < 300  # the stance rule is checked in the grace
+    assert True not in ends  # with grace_rules neither the bound nor the stance rule ends it in those 300 steps
+
+
 @pytest.mark.parametrize("fields, field", [
     ({"randomise_payload": 1.5}, "randomise_payload"), ({"randomise_payload": -0.1}, "randomise_payload"),
     ({"randomise_friction": (1.2, 0.5)}, "randomise_friction"), ({"randomise_friction": (0.0, 1.0)}, "randomise_friction"),
@@ -171,7 +188,9 @@ def test_off_by_default_and_the_robust_preset():
     ({"randomise_push": float("nan")}, "randomise_push"), ({"randomise_push": "fast"}, "randomise_push"),
     ({"randomise_push": 0.3, "randomise_push_interval_s": 0.0}, "randomise_push_interval_s"),
     ({"randomise_push": 0.3, "randomise_push_grace_s": 5.0}, "randomise_push_grace_s"),
-    ({"randomise_push_interval_s": 2.0}, "randomise_push_interval_s")])
+    ({"randomise_push_interval_s": 2.0}, "randomise_push_interval_s"),
+    ({"randomise_push_grace_rules": True}, "randomise_push_grace_rules"),
+    ({"randomise_push": 0.3, "randomise_push_grace_rules": True}, "randomise_push_grace_rules")])
 def test_bad_values_are_one_line_errors_naming_the_field(fields, field):
     with pytest.raises(ValueError, match=field) as err:
         EnvConfig.from_flat(**fields)

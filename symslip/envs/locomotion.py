@@ -201,8 +201,9 @@ class LocomotionEnv(gym.Env):
         state = StepState(self._step, q, contacts, carrying, off_down)
         for term in self.reward_terms.values():
             r_P = term(r_P, state)
+        rules_excused = any(r.excused_rules(t) for r in self.randomisers.values())
         for name, dimension, fails in self._rules:
-            if self.curriculum[name] and fails(state):
+            if self.curriculum[name] and not rules_excused and fails(state):
                 inside, violated = False, (*violated, dimension)
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),

@@ -63,6 +63,7 @@ class SACConfig:
     randomise_push: float = 0.0           # v [m/s]: a base velocity change ~ U[0, v], horizontal direction ~ U[0, 2π) ...
     randomise_push_interval_s: float = 3.0  # ... at a random step of every window this long
     randomise_push_grace_s: float = 0.0   # the space-time bound unchecked this long after each push (0: checked)
+    randomise_push_grace_rules: bool = False  # True: the contact rules (stance, flight bound) unchecked in that grace too
     # symmetry
     symmetry: str = "none"                # "none" | "loss" | "augment" | "equivariant" | '+'-combination
     sym_loss_weight: float = 1.0

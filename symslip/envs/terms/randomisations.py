@@ -14,7 +14,8 @@ seeded RNG (after the start's draws), each term with its options; every one is o
   base's world velocity (its magnitude ~ U[0, v] m/s, its horizontal direction ~ U[0, 2π)) at a
   uniformly drawn step of the window; the space-time bound is not checked for
   ``randomise_push_grace_s`` after each push (0: the bound as always, so a push it does not take ends
-  the episode; the contact rules are always checked).
+  the episode); the contact rules (stance and flight bounds) are checked in the grace too, unless
+  ``randomise_push_grace_rules`` (then a recovery may put a foot down out of the reference's turn).
 
 Mirror symmetry holds: payload, friction and strength are symmetric quantities, the latency the same
 for every joint, and a push's direction is mirrored with the start (``reset(options={"mirror": g})``
@@ -74,6 +75,10 @@ class Randomiser:
 
     def excused(self, t: int) -> bool:
         """Whether the space-time bound goes unchecked after the ``t``-th step."""
+        return False
+
+    def excused_rules(self, t: int) -> bool:
+        """Whether the contact rules go unchecked after the ``t``-th step."""
         return False
 
 
@@ -182,11 +187,12 @@ class RandomLatency:
 class RandomPush:
     """``randomise_push=v``: a base velocity change of magnitude ~ U[0, v] m/s in a horizontal direction
     ~ U[0, 2π) at a uniformly drawn step of every ``interval_s`` window; the bound unchecked for
-    ``grace_s`` after it."""
+    ``grace_s`` after it, and the contact rules too if ``grace_rules``."""
 
     speed: float
     interval_s: float = 3.0
     grace_s: float = 0.0
+    grace_rules: bool = False
     name: ClassVar[str] = "randomise_push"
 
     def __post_init__(self):
@@ -197,9 +203,12 @@ class RandomPush:
         if not (np.isfinite(self.grace_s) and 0.0 <= self.grace_s <= self.interval_s):
             raise ValueError(f"randomise_push_grace_s must be in [0, randomise_push_interval_s = "
                              f"{self.interval_s:g}] s, got {self.grace_s!r}")
+        if self.grace_rules and not self.grace_s:
+            raise ValueError("randomise_push_grace_rules excuses the contact rules in the push's grace: "
+                             "it needs randomise_push_grace_s > 0")
 
     def bind(self, env: LocomotionEnv) -> Randomiser:
-        sim, v, episode = env.sim, self.speed, env.config.max_episode_steps
+        sim, v, episode, rules = env.sim, self.speed, env.config.max_episode_steps, self.grace_rules
         every = max(1, int(round(self.interval_s / env.dt)))
         grace = int(round(self.grace_s / env.dt))
 
@@ -221,5 +230,8 @@ class RandomPush:
 
             def excused(self, t):
                 return t - self.last < grace
+
+            def excused_rules(self, t):
+                return rules and t - self.last < grace
 
         return Bound()
