@@ -248,7 +248,8 @@ def levers_table(levers: Path) -> str:
     head = ["| lever | probe | configuration | seeds | reached 1 000 | env steps to 1 000 (per seed) |",
             "|---|---|---|---|---|---|"]
     rows = []
-    for probe in sorted(p for p in levers.glob("*/*") if p.is_dir()):
+    # a folder without seed runs holds a lever's other measurements (robustness tables, diagnostics)
+    for probe in sorted(p for p in levers.glob("*/*") if p.is_dir() and any(p.glob("seed*/config.json"))):
         runs = seed_runs(probe)
         hits = {r["config"]["seed"]: first_reach(r["evals"], TARGET) for r in runs}
         per_seed = ", ".join(f"s{s}: {_kilo(h['step']) if h else 'not reached (best ' + _best(r) + ')'}"
