@@ -17,9 +17,10 @@ alternating legs); ``default-batch256`` is ``default`` without the per-robot ove
 256, the configuration of the committed grids); ``default-no-gait-levers`` is ``default`` without the
 gait levers. ``robust`` is ``default`` with a moderate domain randomisation in its training envs (payload
 ±20 % of the robot's mass, ground friction 0.5–1.2, motor strength ±10 %, 0–1 control steps of latency,
-a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it); on Bolt
-it costs env steps to running and makes the gait steadier under small and lateral pushes, not yet under a
-0.3 m/s backward one (docs/levers.md). Any other
+a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it); Solo's
+policies take 0.3 m/s backward and lateral pushes in 90 % and 100 % of episodes; on Bolt it costs env steps to
+running and makes the gait steadier under small and lateral pushes, not yet under a 0.3 m/s backward one
+(docs/levers.md). Any other
 configuration is reproduced from a run's ``config.json`` (``symslip train --config FILE``)."""
 from __future__ import annotations
 
