@@ -32,6 +32,7 @@ import signal
 import subprocess
 import sys
 import threading
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -208,9 +209,7 @@ def variants_table(summary: dict) -> str:
     for label, seeds in summary["variants"].items():
         steps = sorted(s["reach"]["1000"]["step"] for s in seeds.values() if s["reach"]["1000"])
         lengths = [n for s in seeds.values() for n in s["final"]["episode_lengths"]]
-        gaits: dict[str, int] = {}
-        for s in seeds.values():
-            gaits[s["gait"].get("gait", "—")] = gaits.get(s["gait"].get("gait", "—"), 0) + 1
+        gaits = Counter(s["gait"].get("gait", "—") for s in seeds.values())
         slug = label[len("no-"):] if label.startswith("no-") else None
         what = f"without {LEVERS[slug][0]}" if slug in LEVERS else "—"
         median = (f"{np.median(steps) / 1e3:.0f}k ({steps[0] / 1e3:.0f}k–{steps[-1] / 1e3:.0f}k)" if steps else "—")
