@@ -176,7 +176,7 @@ def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
                 break
         env.close()
     assert ends[False][1] == ("stance_legs",) and ends[False][0] < 300  # the stance rule is checked in the grace
-    assert True not in ends  # with grace_rules neither the bound nor the stance rule ends it in those 300 steps
+    assert set(ends) == {False}  # with grace_rules neither the bound nor the stance rule ends it in those 300 steps
 
 
 @pytest.mark.parametrize("fields, field", [
