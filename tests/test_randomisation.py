@@ -11,7 +11,7 @@ from symslip.sac import make_config_env, preset_config
 
 ALL = {"randomise_payload": 0.3, "randomise_friction": (0.3, 1.2), "randomise_strength": 0.5,
        "randomise_latency": 2, "randomise_push": 0.5, "randomise_push_interval_s": 0.05,
-       "randomise_push_grace_s": 0.02}
+       "randomise_push_grace_s": 0.02, "randomise_push_widen": 3.0}
 """Every randomisation, with pushes every 10 control steps so that a short rollout meets several."""
 
 
@@ -134,6 +134,26 @@ def test_push_changes_the_base_velocity_by_the_drawn_change_and_its_grace_keeps_
     assert not any(end_c[first:first + 10])  # 50 ms of grace: not checked
 
 
+def test_a_widening_grace_checks_the_bound_at_widths_narrowing_from_k_times_back_to_its_own():
+    flat = {"randomise_push": 2.0, "randomise_push_interval_s": 0.2, "randomise_push_grace_s": 0.05}
+    seed = _seed_where(lambda: make_env("bolt", **flat), "randomise_push", "pushes",
+                       lambda p: 5 <= min(p) < 10 and abs(p[min(p)][0]) > 1.0)
+    ends = {}
+    for k in (0.0, 1.5, 20.0):
+        env = make_env("bolt", **flat, randomise_push_widen=k)
+        env.reset(seed=seed)
+        push = env.unwrapped.randomisers["randomise_push"]
+        first = min(push.pushes)
+        ends[k] = [env.step(np.zeros(6))[2] for _ in range(first + 1)][-1]
+        grace = 10  # 0.05 s at 200 Hz
+        assert [push.widening(first + d) for d in (0, 5, 10)] == pytest.approx(
+            [1.0, 1.0, 1.0] if k == 0 else [k, 1 + (k - 1) / 2, 1.0])
+        assert push.widening(first - 1) == 1.0 and push.excused(first) == (k == 0) and grace == round(0.05 * 200)
+        env.close()
+    # the push of > 1 m/s along x: unchecked (0), out at 1.5× the ẋ half-width, inside at 20×
+    assert (ends[0.0], ends[1.5], ends[20.0]) == (False, True, False)
+
+
 def test_draws_are_seeded_and_repeatable():
     actions = np.random.default_rng(2).uniform(-0.3, 0.3, (30, 6))
     a, b = make_env("bolt", epsilon=10.0, **ALL), make_env("bolt", epsilon=10.0, **ALL)
@@ -190,7 +210,11 @@ def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
     ({"randomise_push": 0.3, "randomise_push_grace_s": 5.0}, "randomise_push_grace_s"),
     ({"randomise_push_interval_s": 2.0}, "randomise_push_interval_s"),
     ({"randomise_push_grace_rules": True}, "randomise_push_grace_rules"),
-    ({"randomise_push": 0.3, "randomise_push_grace_rules": True}, "randomise_push_grace_rules")])
+    ({"randomise_push": 0.3, "randomise_push_grace_rules": True}, "randomise_push_grace_rules"),
+    ({"randomise_push_widen": 3.0}, "randomise_push_widen"),
+    ({"randomise_push": 0.3, "randomise_push_widen": 3.0}, "randomise_push_widen"),
+    ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_widen": 0.5}, "randomise_push_widen"),
+    ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_widen": 50.0}, "randomise_push_widen")])
 def test_bad_values_are_one_line_errors_naming_the_field(fields, field):
     with pytest.raises(ValueError, match=field) as err:
         EnvConfig.from_flat(**fields)

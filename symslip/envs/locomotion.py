@@ -191,7 +191,9 @@ class LocomotionEnv(gym.Env):
         contacts, forces = self.sim.foot_contacts()
         carrying = None if self.stance_sets is None else self.carrying(self._step)
         obs, s_G = self._observe(q, v, contacts, self._step, carrying)
-        check = self.bound.check(s_G, self._step)
+        widening = max((r.widening(t) for r in self.randomisers.values()), default=1.0)
+        bound = self.bound if widening == 1.0 else self.bound.with_epsilon(self.bound.epsilon * widening)
+        check = bound.check(s_G, self._step)  # a push's recovery may widen it
         qd = v[6:]
         r_P = self._power(tau, qd)
         inside, violated = check.inside, check.violated

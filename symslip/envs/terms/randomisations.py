@@ -14,8 +14,11 @@ seeded RNG (after the start's draws), each term with its options; every one is o
   base's world velocity (its magnitude ~ U[0, v] m/s, its horizontal direction ~ U[0, 2π)) at a
   uniformly drawn step of the window; the space-time bound is not checked for
   ``randomise_push_grace_s`` after each push (0: the bound as always, so a push it does not take ends
-  the episode); the contact rules (stance and flight bounds) are checked in the grace too, unless
-  ``randomise_push_grace_rules`` (then a recovery may put a foot down out of the reference's turn).
+  the episode), or, with ``randomise_push_widen`` k > 1, checked in the grace at k times its widths at
+  the push narrowing linearly back to its own when the grace ends (a recovery that must close the
+  error in time, back onto the reference's clock); the contact rules (stance and flight bounds) are
+  checked in the grace too, unless ``randomise_push_grace_rules`` (then a recovery may put a foot down
+  out of the reference's turn).
 
 Mirror symmetry holds: payload, friction and strength are symmetric quantities, the latency the same
 for every joint, and a push's direction is mirrored with the start (``reset(options={"mirror": g})``
@@ -37,6 +40,8 @@ MAX_LATENCY = 10
 """``randomise_latency``: the most control steps an action may be late."""
 MAX_PUSH = 2.0
 """``randomise_push``: the largest base velocity change [m/s]."""
+MAX_WIDEN = 20.0
+"""``randomise_push_widen``: the largest factor on the bound's widths at a push."""
 
 
 def load_base(sim, load: float) -> None:
@@ -80,6 +85,10 @@ class Randomiser:
     def excused_rules(self, t: int) -> bool:
         """Whether the contact rules go unchecked after the ``t``-th step."""
         return False
+
+    def widening(self, t: int) -> float:
+        """The factor (>= 1) on the space-time bound's widths after the ``t``-th step."""
+        return 1.0
 
 
 def _fraction(name: str, value: float) -> None:
@@ -187,12 +196,14 @@ class RandomLatency:
 class RandomPush:
     """``randomise_push=v``: a base velocity change of magnitude ~ U[0, v] m/s in a horizontal direction
     ~ U[0, 2π) at a uniformly drawn step of every ``interval_s`` window; the bound unchecked for
-    ``grace_s`` after it, and the contact rules too if ``grace_rules``."""
+    ``grace_s`` after it (or, ``widen`` k > 1, its widths × 1 + (k − 1)(1 − τ/grace_s) at τ after it),
+    and the contact rules too if ``grace_rules``."""
 
     speed: float
     interval_s: float = 3.0
     grace_s: float = 0.0
     grace_rules: bool = False
+    widen: float = 0.0
     name: ClassVar[str] = "randomise_push"
 
     def __post_init__(self):
@@ -206,11 +217,17 @@ class RandomPush:
         if self.grace_rules and not self.grace_s:
             raise ValueError("randomise_push_grace_rules excuses the contact rules in the push's grace: "
                              "it needs randomise_push_grace_s > 0")
+        if not (np.isfinite(self.widen) and (self.widen == 0 or 1.0 < self.widen <= MAX_WIDEN)):
+            raise ValueError(f"randomise_push_widen must be in (1, {MAX_WIDEN:g}] (0: the grace leaves the bound "
+                             f"unchecked), got {self.widen!r}")
+        if self.widen and not self.grace_s:
+            raise ValueError("randomise_push_widen widens the bound over the push's grace: it needs "
+                             "randomise_push_grace_s > 0")
 
     def bind(self, env: LocomotionEnv) -> Randomiser:
         sim, v, episode, rules = env.sim, self.speed, env.config.max_episode_steps, self.grace_rules
         every = max(1, int(round(self.interval_s / env.dt)))
-        grace = int(round(self.grace_s / env.dt))
+        grace, widen = int(round(self.grace_s / env.dt)), self.widen
 
         class Bound(Randomiser):
             def reset(self, rng, R):
@@ -229,7 +246,11 @@ class RandomPush:
                     self.last = t
 
             def excused(self, t):
-                return t - self.last < grace
+                return not widen and t - self.last < grace
+
+            def widening(self, t):
+                since = t - self.last
+                return 1.0 + (widen - 1.0) * (1.0 - since / grace) if widen and 0 <= since < grace else 1.0
 
             def excused_rules(self, t):
                 return rules and t - self.last < grace
