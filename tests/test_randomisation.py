@@ -145,10 +145,10 @@ def test_a_widening_grace_checks_the_bound_at_widths_narrowing_from_k_times_back
         push = env.unwrapped.randomisers["randomise_push"]
         first = min(push.pushes)
         ends[k] = [env.step(np.zeros(6))[2] for _ in range(first + 1)][-1]
-        grace = 10  # 0.05 s at 200 Hz
+        # the grace is 0.05 s, 10 control steps at 200 Hz: k at the push, half-way back at 5, its own at 10
         assert [push.widening(first + d) for d in (0, 5, 10)] == pytest.approx(
             [1.0, 1.0, 1.0] if k == 0 else [k, 1 + (k - 1) / 2, 1.0])
-        assert push.widening(first - 1) == 1.0 and push.excused(first) == (k == 0) and grace == round(0.05 * 200)
+        assert push.widening(first - 1) == 1.0 and push.excused(first) == (k == 0)
         env.close()
     # the push of > 1 m/s along x: unchecked (0), out at 1.5× the ẋ half-width, inside at 20×
     assert (ends[0.0], ends[1.5], ends[20.0]) == (False, True, False)
