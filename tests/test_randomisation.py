@@ -182,7 +182,6 @@ def test_off_by_default_and_the_robust_preset():
         {k: v for k, v in config.to_dict().items() if not k.startswith("randomise_")}
 
 
-
 def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
     fields = {"randomise_push": 0.01, "randomise_push_grace_s": 2.0, "clock": "legs", "stance_bound": True}
     ends = {}
