@@ -8,10 +8,10 @@ works on it), until its env-step cap (``--steps``), its training wall-clock budg
 or a periodic deterministic evaluation of mean length ``--stop-eval-length``, whichever comes
 first; ``trial.json`` records which (``ended``: steps / budget / reached) and where it ran, then the
 final policy is evaluated into ``eval.json``. Re-running the same command resumes: finished trials
-(``eval.json``) are skipped, trained ones only evaluated, interrupted or crashed ones continue from
-their last checkpoint with the training time already spent counted against the budget (the time
-of the steps after that checkpoint, which are trained again, is not counted twice). Crashed trials
-are listed at the end, with their error, not silently dropped.
+(``eval.json``) are read without starting Ray, trained ones only evaluated, interrupted or crashed
+ones continue from their last checkpoint with the training time already spent counted against the
+budget (the time of the steps after that checkpoint, which are trained again, is not counted twice).
+Crashed trials are listed at the end, with their error, not silently dropped.
 """
 from __future__ import annotations
 
@@ -108,6 +108,12 @@ def run_trial(spec: dict, node_id: str | None = None) -> dict:
     _write_json(done, metrics)
     (run_dir / "error.txt").unlink(missing_ok=True)  # a crash before this resume, now run past
     return metrics
+
+
+def _finished(spec: dict) -> bool:
+    """Whether a trial is trained, recorded and evaluated (a re-run only reads it)."""
+    run_dir = Path(spec["out"]) / "trials" / trial_name(**spec["trial"])
+    return (run_dir / "eval.json").is_file() and (run_dir / TRIAL_RECORD).is_file()
 
 
 def run_trials_batched(specs: list[dict], node_id: str | None = None) -> dict:
@@ -223,22 +229,25 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
 
     record_command(out, command, trials, overrides)
     started = time.time()
-    with ray_session(address, cpus):
-        tuner = tune.Tuner(
-            tune.with_resources(_tune_trainable, {"cpu": 1}),
-            param_space={"spec": tune.grid_search(batched(specs, seeds_per_trial))},
-            tune_config=tune.TuneConfig(num_samples=1),
-            run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
-                                      failure_config=tune.FailureConfig(max_failures=max_failures)),
-        )
-        results = tuner.fit()
+    groups = batched(specs, seeds_per_trial)
+    todo = [g for g in groups if not all(_finished(s) for s in (g if isinstance(g, list) else [g]))]
+    outcomes = [(g, None) for g in groups if not any(g is t for t in todo)]  # finished: no Ray trial
+    if todo:
+        with ray_session(address, cpus):
+            tuner = tune.Tuner(
+                tune.with_resources(_tune_trainable, {"cpu": 1}),
+                param_space={"spec": tune.grid_search(todo)},
+                tune_config=tune.TuneConfig(num_samples=1),
+                run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
+                                          failure_config=tune.FailureConfig(max_failures=max_failures)),
+            )
+            outcomes += [(res.config["spec"], res.error) for res in tuner.fit()]
     completed, failed, ended = [], {}, {}
-    for res in results:
-        group = res.config["spec"] if isinstance(res.config["spec"], list) else [res.config["spec"]]
-        for spec in group:
+    for group, error in outcomes:
+        for spec in group if isinstance(group, list) else [group]:
             name = trial_name(**spec["trial"])
-            if res.error is not None:
-                failed[name] = str(res.error).splitlines()[-1] if str(res.error) else repr(res.error)
+            if error is not None:
+                failed[name] = str(error).splitlines()[-1] if str(error) else repr(error)
             else:
                 completed.append(name)
                 ended[name] = json.loads((out / "trials" / name / TRIAL_RECORD).read_text())["ended"]

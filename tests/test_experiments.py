@@ -93,7 +93,7 @@ def test_a_grid_trial_trains_several_seeds_in_one_process(tmp_path):
 
 
 @pytest.mark.xdist_group("ray")  # one Ray test at a time: each starts its own cluster
-def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
+def test_two_trial_sweep_through_ray_collect_and_report(tmp_path, monkeypatch):
     grid, collect = load_grid(), load_experiment("collect_results")
     from symslip.sac.checkpoint import load_checkpoint
 
@@ -111,10 +111,17 @@ def test_two_trial_sweep_through_ray_collect_and_report(tmp_path):
         record = json.loads((run / "trial.json").read_text())
         assert record["ended"] == "steps" and record["step"] >= 300 and record["resumed_from_step"] is None
         assert record["node_id"] and record["elapsed_s"] > 0 and record["last_eval_length"] > 0
-    # Re-running the same sweep finds every trial finished and does no training.
+    # Re-running the same sweep finds every trial finished: it reads them, training nothing, starting no Ray.
     before = {p: p.stat().st_mtime for p in (tmp_path / "trials").glob("*/policy.pt")}
-    again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --second")
-    assert again["failed"] == {} and {p: p.stat().st_mtime for p in before} == before
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a grid whose trials are all finished started Ray")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(grid, "ray_session", no_cluster)
+        again = grid.run_grid(trials, tmp_path, overrides, cpus=2, eval_episodes=1, command="bolt.py --second")
+    assert again["failed"] == {} and again["completed"] == names and again["ended"] == summary["ended"]
+    assert {p: p.stat().st_mtime for p in before} == before
     commands = json.loads((tmp_path / "grid.json").read_text())["commands"]
     assert [c["command"] for c in commands] == ["bolt.py --first", "bolt.py --second"]
 
