@@ -599,6 +599,54 @@ def test_flight_bound_ends_episodes_on_a_foot_down_in_the_reference_flight_only(
     env.close(), plain.close()
 
 
+@pytest.mark.parametrize("robot", ["bolt", "solo"])
+def test_pitch_bound_ends_episodes_where_the_base_pitches_past_it_even_in_a_push_grace(robot):
+    """pitch_bound θ: the episode ends (violated ``pitch``) at the first step where the base's |pitch|
+    exceeds θ, the pitch pinocchio's Z-Y-X angle; a push's grace that excuses the contact rules does not
+    excuse it; a mirrored start and mirrored actions end at the same step for the same reason."""
+    import pinocchio as pin
+
+    from symslip.envs.terms.terminations import pitch
+
+    quats = np.random.default_rng(0).normal(size=(200, 4))
+    for x in quats / np.linalg.norm(quats, axis=1, keepdims=True):
+        q = np.concatenate([np.zeros(3), x])
+        assert abs(pitch(q) - pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix())[1]) < 1e-9
+    speed, limit = SPEEDS[robot], 0.15
+    grace = {"randomise_push": 0.01, "randomise_push_interval_s": 5.0, "randomise_push_grace_s": 4.0,
+             "randomise_push_grace_rules": True}
+    actions = np.random.default_rng(1).uniform(-0.5, 0.5, (400, make_env(robot).action_space.shape[0]))
+    ended = {}
+    for fields in ({}, grace):
+        env, plain = (make_env(robot, speed=speed, epsilon=10.0, **f, **fields) for f in ({"pitch_bound": limit}, {}))
+        for e in (env, plain):
+            e.reset(seed=2)
+            if fields:
+                e.unwrapped.randomisers["randomise_push"].pushes = {0: np.zeros(3)}  # 4 s of grace from step 0
+        for t, a in enumerate(actions):
+            (_, _, term, trunc, info), (_, _, term0, _, _) = env.step(a), plain.step(a)
+            tilted = abs(pitch(env.unwrapped.sim.get_state()[0])) > limit
+            assert ("pitch" in info["violated"]) == tilted and term == (tilted or term0)
+            if term or trunc:
+                break
+        assert "pitch" in info["violated"] and not term0, "the rollout should end on the pitch bound alone"
+        ended[bool(fields)] = t
+        env.close(), plain.close()
+    assert ended[True] == ended[False]  # the grace excused nothing of it
+    env = make_env(robot, speed=speed, epsilon=10.0, pitch_bound=limit)
+    ref, sym = rollout(env, actions, seed=2), env.symmetry
+    for g in sym.elements:
+        mirrored = make_env(robot, speed=-speed if sym.flips_forward(g) else speed, epsilon=10.0, pitch_bound=limit)
+        mir = rollout(mirrored, [sym.mirror_action(a, g) for a in actions], seed=2, options={"mirror": g})
+        assert np.array_equal(mir["term"], ref["term"]) and np.allclose(mir["rew"], ref["rew"], atol=1e-9)
+        mirrored.close()
+    env.close()
+    for bad in (-0.1, 2.0, float("nan")):
+        with pytest.raises(ValueError, match="pitch_bound") as err:
+            make_env(robot, pitch_bound=bad)
+        assert "\n" not in str(err.value)
+
+
 def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
     """flight_reward (the flight bound's soft form): r(w) = r(0)·(1 − w·share of feet down) where the
     flight bound would end the episode, r(0) elsewhere; same start, same actions."""

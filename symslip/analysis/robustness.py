@@ -76,7 +76,8 @@ def robustness_env(config, max_episode_steps: int | None = None, env_fn: Callabl
     ``env_fn``: the env factory (default :func:`symslip.sac.trainer.make_config_env`, PyBullet)."""
     from symslip.sac import SACConfig, make_config_env
 
-    fields = {**config.nominal().to_dict(), "epsilon": BOUNDS_OFF_EPSILON, "stance_bound": False, "flight_bound": False}
+    fields = {**config.nominal().to_dict(), "epsilon": BOUNDS_OFF_EPSILON, "stance_bound": False, "flight_bound": False,
+              "pitch_bound": 0.0}
     if max_episode_steps is not None:
         fields["max_episode_steps"] = int(max_episode_steps)
     return (env_fn or make_config_env)(SACConfig.from_dict(fields))

@@ -13,7 +13,7 @@ from symslip.envs.terms.randomisations import (RandomFriction, RandomLatency, Ra
                                                RandomStrength)
 from symslip.envs.terms.rewards import FlightReward, StanceReward, SyncReward
 from symslip.envs.terms.starts import GAIT_STARTS, STARTS
-from symslip.envs.terms.terminations import FlightBound, SpaceTimeBound, StanceBound
+from symslip.envs.terms.terminations import FlightBound, PitchBound, SpaceTimeBound, StanceBound
 
 ACTIONS = ("torque", "pd")
 """Valid values of ``action``: the torque limits scaled by a ∈ [−1, 1]^n (paper), or joint targets
@@ -80,14 +80,16 @@ class Rewards:
 
 @dataclass(frozen=True)
 class Terminations:
-    """The space-time ``bound`` and the contact rules, checked in this order (None: off, the paper's)."""
+    """The space-time ``bound``, the contact rules and the pitch bound, checked in this order (None:
+    off, the paper's)."""
 
     bound: SpaceTimeBound = SpaceTimeBound()
     stance: StanceBound | None = None
     flight: FlightBound | None = None
+    pitch: PitchBound | None = None
 
     def rules(self) -> list:
-        return [t for t in (self.stance, self.flight) if t is not None]
+        return [t for t in (self.stance, self.flight, self.pitch) if t is not None]
 
 
 @dataclass(frozen=True)
@@ -146,9 +148,10 @@ class EnvConfig:
                   randomise_friction: tuple[float, float] | None = None, randomise_strength: float = 0.0,
                   randomise_latency: int = 0, randomise_push: float = 0.0, randomise_push_interval_s: float = 3.0,
                   randomise_push_grace_s: float = 0.0, sync_reward: float = 0.0,
-                  randomise_push_grace_rules: bool = False, randomise_push_widen: float = 0.0) -> EnvConfig:
+                  randomise_push_grace_rules: bool = False, randomise_push_widen: float = 0.0,
+                  pitch_bound: float = 0.0) -> EnvConfig:
         """The config of the flat env fields that :class:`symslip.sac.SACConfig` (and ``make_env``)
-        use: a weight 0 or False turns a term off; ``leg_clearance``, ``leg_scale`` and ``leg_lateral``
+        use: a weight 0 or False (``pitch_bound``: 0) turns a term off; ``leg_clearance``, ``leg_scale`` and ``leg_lateral``
         are the leg reward's options; a randomisation 0 or None is off, ``randomise_push_interval_s``,
         ``randomise_push_grace_s``, ``randomise_push_grace_rules`` and ``randomise_push_widen`` are the
         push's options."""
@@ -167,7 +170,8 @@ class EnvConfig:
                    rewards=Rewards(off(float(stance_reward), StanceReward), leg, off(float(swing_reward), SwingReward),
                                    off(float(flight_reward), FlightReward), off(float(sync_reward), SyncReward)),
                    terminations=Terminations(SpaceTimeBound(bound, epsilon), StanceBound() if stance_bound else None,
-                                             FlightBound() if flight_bound else None),
+                                             FlightBound() if flight_bound else None,
+                                             off(float(pitch_bound), PitchBound)),
                    randomisation=_randomisation(randomise_payload, randomise_friction, randomise_strength,
                                                 randomise_latency, randomise_push, randomise_push_interval_s,
                                                 randomise_push_grace_s, randomise_push_grace_rules,

@@ -85,7 +85,7 @@ class LocomotionEnv(gym.Env):
         self._start_step = self.start.apex_step
         self.reward_terms = {t.name: t.bind(self) for t in config.rewards.terms()}
         rules = config.terminations.rules()
-        self._rules = [(t.name, t.violated, t.bind(self)) for t in rules]
+        self._rules = [(t.name, t.violated, t.contact, t.bind(self)) for t in rules]
         self.curriculum = {t.name: True for t in rules}
         self.randomisers = {t.name: t.bind(self) for t in config.randomisation.terms()}
 
@@ -204,8 +204,8 @@ class LocomotionEnv(gym.Env):
         for term in self.reward_terms.values():
             r_P = term(r_P, state)
         rules_excused = any(r.excused_rules(t) for r in self.randomisers.values())
-        for name, dimension, fails in self._rules:
-            if self.curriculum[name] and not rules_excused and fails(state):
+        for name, dimension, contact, fails in self._rules:
+            if self.curriculum[name] and not (contact and rules_excused) and fails(state):
                 inside, violated = False, (*violated, dimension)
         truncated = (self._step - self._start_step) >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +49,7 @@ class SACConfig:
     flight_bound: bool = False            # True: a foot on the ground in the reference's flight (25 ms from its stances) ends the episode
     flight_bound_from: int = 0            # its curriculum: training episodes have it from this env step on (0: from the start)
     flight_reward: float = 0.0            # w: its soft form, r_P × (1 − w·share of the feet down there); 0: paper
+    pitch_bound: float = 0.0              # θ [rad]: the base pitching beyond ±θ ends the episode, never excused by a push's grace (0: off)
     leg_clearance: float = 0.0            # h [m]: leg_reward's flight target raised by h·cos(φ/2) (0: the SLIP foot's own height)
     swing_reward: float = 0.0             # w: r_P × (1 − w + w·kernel of the off set's feet on a swing path, behind → ahead of the hip, in stance); 0: paper
     leg_scale: float = 0.25               # σ / r0 of leg_reward's kernel exp(−‖e‖²/σ²) (wider: a signal for a far, tucked foot)
@@ -157,7 +159,7 @@ class SACConfig:
                   "leg_scale": self.leg_scale > 0, "threads": isinstance(self.threads, int) and self.threads >= 0,
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "flight_reward": 0 <= self.flight_reward <= 1, "swing_reward": 0 <= self.swing_reward <= 1,
-                  "sync_reward": 0 <= self.sync_reward <= 1,
+                  "sync_reward": 0 <= self.sync_reward <= 1, "pitch_bound": 0 <= self.pitch_bound < math.pi / 2,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
                   "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from),
                   "policy_delay": isinstance(self.policy_delay, int) and self.policy_delay >= 1,

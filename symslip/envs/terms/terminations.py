@@ -2,9 +2,11 @@
 
 An episode ends where the CoM state leaves the bound (:func:`symslip.slip.make_bound`: ``slip``, the
 paper's B, or ``const``, B_const; the violated dimensions named in ``info["violated"]``), or where a
-contact rule fails (its name added to them). The contact rules are deviations from the paper; each
-can be switched off and on while the env lives (the trainer's curriculum), so the config says which
-rules the task has, ``env.curriculum`` which of them are on now (all when the env is built)."""
+contact rule fails (its name added to them), or where the base pitches too far (``pitch_bound``).
+These rules are deviations from the paper; each can be switched off and on while the env lives (the
+trainer's curriculum), so the config says which rules the task has, ``env.curriculum`` which of them
+are on now (all when the env is built). A push's grace may excuse the contact rules
+(``randomise_push_grace_rules``), never the pitch bound."""
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -55,6 +57,7 @@ class StanceBound:
     name: ClassVar[str] = "stance_bound"
     violated: ClassVar[str] = "stance_legs"
     gait: ClassVar[bool] = True
+    contact: ClassVar[bool] = True
 
     def bind(self, env: LocomotionEnv) -> Rule:
         in_stance = env.reference.in_stance
@@ -70,7 +73,39 @@ class FlightBound:
     name: ClassVar[str] = "flight_bound"
     violated: ClassVar[str] = "flight_contact"
     gait: ClassVar[bool] = False
+    contact: ClassVar[bool] = True
 
     def bind(self, env: LocomotionEnv) -> Rule:
         free = airborne(env.reference, env.config.control_hz)
         return lambda s: free[s.step] and s.contacts.any()
+
+
+def pitch(q: np.ndarray) -> float:
+    """The base's pitch [rad] (Z-Y-X Euler angles) of a configuration ``q`` with the base
+    quaternion (x, y, z, w) at ``q[3:7]``."""
+    x, y, z, w = q[3:7]
+    return float(np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0)))
+
+
+@dataclass(frozen=True)
+class PitchBound:
+    """``pitch_bound``: the episode ends (violated dimension ``pitch``) where the base pitches
+    beyond ±``limit`` rad. It is invariant under the robot's reflections (a sagittal mirror keeps
+    the pitch, a transverse one flips its sign). After a backward push, a policy may regain the
+    reference's forward speed within a few control steps by pitching the trunk back, a reservoir
+    the CoM bound does not see; this rule closes it."""
+
+    limit: float
+
+    name: ClassVar[str] = "pitch_bound"
+    violated: ClassVar[str] = "pitch"
+    gait: ClassVar[bool] = False
+    contact: ClassVar[bool] = False
+
+    def __post_init__(self):
+        if isinstance(self.limit, bool) or not (np.isfinite(self.limit) and 0 < self.limit < np.pi / 2):
+            raise ValueError(f"pitch_bound must be in (0, pi/2) rad (0: off), got {self.limit!r}")
+
+    def bind(self, env: LocomotionEnv) -> Rule:
+        limit = self.limit
+        return lambda s: abs(pitch(s.q)) > limit
