@@ -505,8 +505,11 @@ def cmd_robustness(args) -> int:
                             correlation_length=args.correlation_length)
     for r in result["rows"]:
         err = "n/a" if r["speed_error"] is None else f"{r['speed_error']:+.3f} m/s"
+        peak = "n/a" if r["peak_pitch"] is None else f"{r['peak_pitch']:.2f} rad"
         print(f"{r['policy']:<28} {r['perturbation']:>13} {r['magnitude']:>7g}  survived {r['survived']:>3}/{r['episodes']}"
-              f"  inside bound {r['inside_bound']:>3}  gait kept {r['gait_kept']:>3}  speed error {err}")
+              f"  inside bound {r['inside_bound']:>3}  gait kept {r['gait_kept']:>3}  speed error {err}"
+              f"  fell by height/pitch/roll {r['fell_by_height']}/{r['fell_by_pitch']}/{r['fell_by_roll']}"
+              f"  peak |pitch| {peak} (median)")
     print(f"tables {result['csv']}, {result['json']}; survival curves {result['figure']}")
     return 0
 

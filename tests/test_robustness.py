@@ -141,6 +141,37 @@ def test_runs_are_seeded_and_repeatable(config, tmp_path):
     assert plot_survival(a, tmp_path / "survival.png").stat().st_size > 0
 
 
+def test_falls_are_told_apart_by_height_pitch_and_roll(config):
+    """fall_cause names the criterion a base pose crosses; each episode's fell_by is its fall's, the
+    row counts them, and the peak tilt after the onset is the largest |pitch| / |roll| it reached."""
+    import pinocchio as pin
+
+    from symslip.analysis.perturbations import FALL_HEIGHT, FALL_TILT, base_pose, fall_cause
+
+    env = robustness_env(config)
+    env.reset(seed=0)
+    sim = simulation(env)
+    q0, v0 = sim.get_state()
+    for rpy, z, cause in [((0, 0, 0), None, None), ((0, FALL_TILT + 0.05, 0), None, "pitch"),
+                          ((-(FALL_TILT + 0.05), 0.3, 0), None, "roll"), ((0, 0.2, 0), 0.9 * FALL_HEIGHT, "height")]:
+        q = q0.copy()
+        q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*rpy)).coeffs()
+        if z is not None:
+            q[2] = z * sim.robot.r0
+        sim.set_state(q, v0)
+        assert fall_cause(sim) == cause and np.allclose(base_pose(sim)[1], rpy, atol=1e-6)
+    env.close()
+    row = measure(_policy(config, gain=3.0), [("push_x", -1.0)], 4, seed=3, push_step=10)[1]
+    episodes = row["per_episode"]
+    assert row["survived"] < 4  # the strong random gain and the push fell some
+    for e in episodes:
+        assert (e["fell_by"] is None) == e["survived"] and 0 <= e["peak_pitch"] and 0 <= e["peak_roll"]
+        if e["fell_by"] in ("pitch", "roll"):
+            assert max(e["peak_pitch"], e["peak_roll"]) > FALL_TILT
+    assert sum(row[f"fell_by_{c}"] for c in ("height", "pitch", "roll")) == 4 - row["survived"]
+    assert row["peak_pitch"] == np.median([e["peak_pitch"] for e in episodes])
+
+
 def test_bound_criterion_matches_the_env_s_own_bound(config):
     """inside_bound is the SLIP bound the env ends episodes on, checked beside the fall criterion."""
     from symslip.sac import SACConfig, make_config_env

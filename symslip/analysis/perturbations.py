@@ -87,10 +87,20 @@ def base_pose(sim) -> tuple[np.ndarray, np.ndarray]:
     return q[:3].copy(), pin.rpy.matrixToRpy(pin.Quaternion(q[3:7]).toRotationMatrix())
 
 
+def fall_cause(sim, ground_height: float = 0.0) -> str | None:
+    """How the robot has fallen: ``"height"`` (base below FALL_HEIGHT·r0 above the ground), else
+    ``"pitch"`` or ``"roll"`` (the larger, beyond FALL_TILT); None: it stands."""
+    pos, rpy = base_pose(sim)
+    if pos[2] - ground_height < FALL_HEIGHT * sim.robot.r0:
+        return "height"
+    if max(abs(rpy[0]), abs(rpy[1])) > FALL_TILT:
+        return "pitch" if abs(rpy[1]) >= abs(rpy[0]) else "roll"
+    return None
+
+
 def fallen(sim, ground_height: float = 0.0) -> bool:
     """Base below FALL_HEIGHT·r0 above the ground, or roll or pitch beyond FALL_TILT."""
-    pos, rpy = base_pose(sim)
-    return bool(pos[2] - ground_height < FALL_HEIGHT * sim.robot.r0 or max(abs(rpy[0]), abs(rpy[1])) > FALL_TILT)
+    return fall_cause(sim, ground_height) is not None
 
 
 class Perturbation:

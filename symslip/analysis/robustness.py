@@ -8,7 +8,9 @@ perturbations.fallen`: base below half the leg length above the ground, or roll 
 ``inside_bound`` (it survived and the CoM stayed inside the policy's own SLIP bound, at its ε, all episode),
 ``speed_error`` (mean CoM ẋ minus the target from the perturbation's onset to the end) and
 ``gait_kept`` (it survived and :func:`symslip.analysis.gait.gait_metrics`' class from the onset on,
-or from the gait warm-up if later, is the unperturbed episode's from the same start).
+or from the gait warm-up if later, is the unperturbed episode's from the same start), ``fell_by`` (the
+fall's criterion: height, pitch or roll) and ``peak_pitch`` / ``peak_roll`` (the base's largest |pitch|
+and |roll| from the onset on).
 """
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ from typing import Callable
 import numpy as np
 
 from symslip.analysis.gait import GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, gait_metrics
-from symslip.analysis.perturbations import (PERTURBATIONS, PUSH_STEP, Perturbed, fallen, make_perturbation,
-                                            simulation)
+from symslip.analysis.perturbations import (PERTURBATIONS, PUSH_STEP, Perturbed, base_pose, fall_cause,
+                                            make_perturbation, simulation)
 
 BOUNDS_OFF_EPSILON = 1e9
 """The SLIP bound's ε in the robustness env: wide enough never to end an episode."""
@@ -105,16 +107,18 @@ def rollout(policy: Policy, env, seed: int, slip_bound) -> dict:
     sim = simulation(env)
     obs, info = env.reset(seed=seed)
     step = _start_step(u.reference, info["reference_state"])
-    observations, contacts, xdot = [], [], []
+    observations, contacts, xdot, tilt = [], [], [], []
     onset, left_bound, fell, t = None, None, False, 0
     done = False
     while not done:
         observations.append(obs)
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         step, t = step + 1, t + 1
-        fell = bool(info["fallen"] if "fallen" in info else fallen(sim))
+        cause = fall_cause(sim, info.get("ground_height", 0.0))
+        fell = cause is not None
         contacts.append(np.asarray(info["contacts"], dtype=float))
         xdot.append(float(info["com_state"][3]))
+        tilt.append(np.abs(base_pose(sim)[1][:2]))
         if onset is None and info.get("perturbed", False):
             onset = t - 1
         if left_bound is None and not slip_bound.check(info["com_state"], step).inside:
@@ -125,7 +129,10 @@ def rollout(policy: Policy, env, seed: int, slip_bound) -> dict:
     gait = None
     if t - gait_from >= GAIT_MIN_STEPS - GAIT_WARMUP_STEPS:
         gait = gait_metrics(np.asarray(contacts)[gait_from:], u.dt, tuple(u.robot.feet))["gait"]
+    roll, pitch = np.max(tilt[start:], axis=0) if t > start else (None, None)
     return {"seed": int(seed), "length": t, "survived": not fell, "fell_at": t - 1 if fell else None,
+            "fell_by": cause, "peak_pitch": None if pitch is None else float(pitch),
+            "peak_roll": None if roll is None else float(roll),
             "inside_bound": left_bound is None and not fell, "left_bound_at": left_bound, "onset": onset,
             "speed_error": float(np.mean(xdot[start:]) - u.config.speed) if t > start else None,
             "gait": gait, "observations": np.asarray(observations)}
@@ -139,7 +146,17 @@ def _summary(episodes: list[dict]) -> dict:
             "inside_bound": sum(e["inside_bound"] for e in episodes),
             "survival": sum(e["survived"] for e in episodes) / n,
             "speed_error": float(np.mean(errors)) if errors else None,
-            "gait_kept": sum(bool(k) for k in kept), "mean_length": float(np.mean([e["length"] for e in episodes]))}
+            "gait_kept": sum(bool(k) for k in kept), "mean_length": float(np.mean([e["length"] for e in episodes])),
+            **{f"fell_by_{c}": sum(e.get("fell_by") == c for e in episodes) for c in FALL_CAUSES},
+            "peak_pitch": _median([e.get("peak_pitch") for e in episodes])}
+
+
+FALL_CAUSES = ("height", "pitch", "roll")
+
+
+def _median(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
 
 
 def measure(policy: Policy, points: list[tuple[str, float]], episodes: int, seed: int,
@@ -182,7 +199,8 @@ def _row(policy: Policy, name: str, magnitude: float, episodes: list[dict]) -> d
 
 
 CSV_FIELDS = ("policy", "perturbation", "magnitude", "episodes", "survived", "inside_bound", "survival",
-              "speed_error", "gait_kept", "mean_length")
+              "speed_error", "gait_kept", "mean_length", "fell_by_height", "fell_by_pitch", "fell_by_roll",
+              "peak_pitch")
 
 
 def write_tables(rows: list[dict], out: Path, meta: dict) -> tuple[Path, Path]:
