@@ -261,7 +261,7 @@ def run_robustness(runs: list[Path], perturb: list[tuple[str, list[float]]], epi
     rows, titles = [], []
     for run in expand_runs(runs):
         run = Path(run)
-        policy = load_policy(run, label=f"{run.parent.name}/{run.name}")
+        policy = load_policy(run, label=f"{run.resolve().parent.name}/{run.name}")
         titles.append(f"{policy.config.robot} at {policy.config.speed:g} m/s")
         rows += measure(policy, points, episodes, seed, max_episode_steps, **options)
     meta = {"runs": [str(r) for r in expand_runs(runs)], "episodes": episodes, "seed": seed,
