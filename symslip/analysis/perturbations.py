@@ -87,10 +87,15 @@ def base_pose(sim) -> tuple[np.ndarray, np.ndarray]:
     return q[:3].copy(), pin.rpy.matrixToRpy(pin.Quaternion(q[3:7]).toRotationMatrix())
 
 
-def fall_cause(sim, ground_height: float = 0.0) -> str | None:
+FALL_CAUSES = ("height", "pitch", "roll")
+"""How a robot falls (:func:`fall_cause`)."""
+
+
+def fall_cause(sim, ground_height: float = 0.0, pose: tuple[np.ndarray, np.ndarray] | None = None) -> str | None:
     """How the robot has fallen: ``"height"`` (base below FALL_HEIGHT·r0 above the ground), else
-    ``"pitch"`` or ``"roll"`` (the larger, beyond FALL_TILT); None: it stands."""
-    pos, rpy = base_pose(sim)
+    ``"pitch"`` or ``"roll"`` (the larger, beyond FALL_TILT); None: it stands. ``pose``: the
+    :func:`base_pose` already read at this state."""
+    pos, rpy = base_pose(sim) if pose is None else pose
     if pos[2] - ground_height < FALL_HEIGHT * sim.robot.r0:
         return "height"
     if max(abs(rpy[0]), abs(rpy[1])) > FALL_TILT:

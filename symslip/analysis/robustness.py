@@ -23,8 +23,8 @@ from typing import Callable
 import numpy as np
 
 from symslip.analysis.gait import GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, gait_metrics
-from symslip.analysis.perturbations import (PERTURBATIONS, PUSH_STEP, Perturbed, base_pose, fall_cause,
-                                            make_perturbation, simulation)
+from symslip.analysis.perturbations import (FALL_CAUSES, PERTURBATIONS, PUSH_STEP, Perturbed, base_pose,
+                                            fall_cause, make_perturbation, simulation)
 
 BOUNDS_OFF_EPSILON = 1e9
 """The SLIP bound's ε in the robustness env: wide enough never to end an episode."""
@@ -114,11 +114,12 @@ def rollout(policy: Policy, env, seed: int, slip_bound) -> dict:
         observations.append(obs)
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         step, t = step + 1, t + 1
-        cause = fall_cause(sim, info.get("ground_height", 0.0))
+        pose = base_pose(sim)
+        cause = fall_cause(sim, info.get("ground_height", 0.0), pose)
         fell = cause is not None
         contacts.append(np.asarray(info["contacts"], dtype=float))
         xdot.append(float(info["com_state"][3]))
-        tilt.append(np.abs(base_pose(sim)[1][:2]))
+        tilt.append(np.abs(pose[1][:2]))
         if onset is None and info.get("perturbed", False):
             onset = t - 1
         if left_bound is None and not slip_bound.check(info["com_state"], step).inside:
@@ -149,9 +150,6 @@ def _summary(episodes: list[dict]) -> dict:
             "gait_kept": sum(bool(k) for k in kept), "mean_length": float(np.mean([e["length"] for e in episodes])),
             **{f"fell_by_{c}": sum(e.get("fell_by") == c for e in episodes) for c in FALL_CAUSES},
             "peak_pitch": _median([e.get("peak_pitch") for e in episodes])}
-
-
-FALL_CAUSES = ("height", "pitch", "roll")
 
 
 def _median(values: list) -> float | None:
