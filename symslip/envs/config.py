@@ -152,9 +152,9 @@ class EnvConfig:
                   pitch_bound: float = 0.0) -> EnvConfig:
         """The config of the flat env fields that :class:`symslip.sac.SACConfig` (and ``make_env``)
         use: a weight 0 or False (``pitch_bound``: 0) turns a term off; ``leg_clearance``,
-        ``leg_scale`` and ``leg_lateral`` are the leg reward's options; a randomisation 0 or None is off, ``randomise_push_interval_s``,
-        ``randomise_push_grace_s``, ``randomise_push_grace_rules`` and ``randomise_push_widen`` are the
-        push's options."""
+        ``leg_scale`` and ``leg_lateral`` are the leg reward's options; a randomisation 0 or None is
+        off, ``randomise_push_interval_s``, ``randomise_push_grace_s``, ``randomise_push_grace_rules``
+        and ``randomise_push_widen`` are the push's options."""
         if leg_reward == 0 and leg_lateral:
             raise ValueError("leg_lateral adds a term to leg_reward's kernel: it needs leg_reward > 0")
         if leg_reward == 0 and leg_clearance > 0:
