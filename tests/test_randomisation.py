@@ -28,9 +28,10 @@ def _seed_where(make, name: str, attribute: str, accept) -> int:
 
 @pytest.mark.parametrize("robot", ["bolt", "solo"])
 def test_mdp_with_every_randomisation_is_symmetric(robot):
-    """The mirrored env with the mirrored draw gives the mirrored rollout (tolerances of test_mdp_is_symmetric)."""
+    """The mirrored env with the mirrored draw gives the mirrored rollout (tolerances of test_mdp_is_symmetric),
+    the pitch bound on too."""
     speed, steps = SPEEDS[robot], 45
-    levers = {"action": "pd", "start": "flight", "epsilon": 10.0, **ALL}
+    levers = {"action": "pd", "start": "flight", "epsilon": 10.0, "pitch_bound": 0.5, **ALL}
     base = make_env(robot, speed=speed, **levers)
     sym = base.unwrapped.symmetry
     actions = np.random.default_rng(0).uniform(-0.6, 0.6, (steps, base.action_space.shape[0]))
