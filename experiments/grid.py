@@ -229,9 +229,12 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
 
     record_command(out, command, trials, overrides)
     started = time.time()
-    groups = batched(specs, seeds_per_trial)
-    todo = [g for g in groups if not all(_finished(s) for s in (g if isinstance(g, list) else [g]))]
-    outcomes = [(g, None) for g in groups if not any(g is t for t in todo)]  # finished: no Ray trial
+    outcomes, todo = [], []  # finished groups are only read: no Ray trial
+    for group in batched(specs, seeds_per_trial):
+        if all(_finished(s) for s in (group if isinstance(group, list) else [group])):
+            outcomes.append((group, None))
+        else:
+            todo.append(group)
     if todo:
         with ray_session(address, cpus):
             tuner = tune.Tuner(

@@ -148,8 +148,8 @@ def _summary(episodes: list[dict]) -> dict:
             "survival": sum(e["survived"] for e in episodes) / n,
             "speed_error": float(np.mean(errors)) if errors else None,
             "gait_kept": sum(bool(k) for k in kept), "mean_length": float(np.mean([e["length"] for e in episodes])),
-            **{f"fell_by_{c}": sum(e.get("fell_by") == c for e in episodes) for c in FALL_CAUSES},
-            "peak_pitch": _median([e.get("peak_pitch") for e in episodes])}
+            **{f"fell_by_{c}": sum(e["fell_by"] == c for e in episodes) for c in FALL_CAUSES},
+            "peak_pitch": _median([e["peak_pitch"] for e in episodes])}
 
 
 def _median(values: list) -> float | None:

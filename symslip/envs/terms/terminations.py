@@ -92,8 +92,9 @@ class PitchBound:
     """``pitch_bound``: the episode ends (violated dimension ``pitch``) where the base pitches
     beyond ±``limit`` rad. It is invariant under the robot's reflections (a sagittal mirror keeps
     the pitch, a transverse one flips its sign). After a backward push, a policy may regain the
-    reference's forward speed within a few control steps by pitching the trunk back, a reservoir
-    the CoM bound does not see; this rule closes it."""
+    reference's forward speed within a few control steps by pitching the trunk back, which the CoM
+    bound does not see; this rule bounds that pitch (on Bolt it did not buy the backward push:
+    docs/robustness.md)."""
 
     limit: float
 
