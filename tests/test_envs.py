@@ -606,12 +606,13 @@ def test_pitch_bound_ends_episodes_where_the_base_pitches_past_it_even_in_a_push
     excuse it; a mirrored start and mirrored actions end at the same step for the same reason."""
     import pinocchio as pin
 
-    from symslip.envs.terms.terminations import pitch
+    from symslip.envs.terms.terminations import pitch, roll
 
     quats = np.random.default_rng(0).normal(size=(200, 4))
     for x in quats / np.linalg.norm(quats, axis=1, keepdims=True):
         q = np.concatenate([np.zeros(3), x])
-        assert abs(pitch(q) - pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix())[1]) < 1e-9
+        rpy = pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix())
+        assert abs(pitch(q) - rpy[1]) < 1e-9 and abs(roll(q) - rpy[0]) < 1e-9
     speed, limit = SPEEDS[robot], 0.15
     grace = {"randomise_push": 0.01, "randomise_push_interval_s": 5.0, "randomise_push_grace_s": 4.0,
              "randomise_push_grace_rules": True}

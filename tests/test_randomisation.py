@@ -7,11 +7,12 @@ import pytest
 from test_envs import SPEEDS, rollout
 
 from symslip.envs import EnvConfig, make_env
+from symslip.envs.terms.terminations import fallen
 from symslip.sac import make_config_env, preset_config
 
 ALL = {"randomise_payload": 0.3, "randomise_friction": (0.3, 1.2), "randomise_strength": 0.5,
        "randomise_latency": 2, "randomise_push": 0.5, "randomise_push_interval_s": 0.05,
-       "randomise_push_grace_s": 0.02, "randomise_push_widen": 3.0}
+       "randomise_push_grace_s": 0.02, "randomise_push_widen": 3.0, "randomise_push_rephase": True}
 """Every randomisation, with pushes every 10 control steps so that a short rollout meets several."""
 
 
@@ -155,6 +156,42 @@ def test_a_widening_grace_checks_the_bound_at_widths_narrowing_from_k_times_back
     assert (ends[0.0], ends[1.5], ends[20.0]) == (False, True, False)
 
 
+def test_a_rephasing_grace_ends_on_a_fall_and_rejoins_the_reference_at_its_nearest_phase():
+    flat = {"randomise_push": 2.0, "randomise_push_interval_s": 0.2, "randomise_push_grace_s": 0.05}
+    seed = _seed_where(lambda: make_env("bolt", **flat), "randomise_push", "pushes",
+                       lambda p: 5 <= min(p) < 10 and abs(p[min(p)][0]) > 1.0)
+    env = make_env("bolt", **flat, randomise_push_rephase=True)
+    u = env.unwrapped
+    env.reset(seed=seed)
+    first, half = min(u.randomisers["randomise_push"].pushes), u.cycle_steps // 2
+    for t in range(first + 10):  # the push and its 10 steps of grace: the bound unchecked, the clock kept
+        *_, term, _, info = env.step(np.zeros(6))
+        assert not term and u._step - u._start_step == t + 1
+    clock = u._step + 1
+    *_, term, _, info = env.step(np.zeros(6))  # the grace ends: re-phased, then the bound checked
+    s_G = info["com_state"]
+    window = np.arange(max(0, clock - half), clock + half + 1)
+    distance = [np.nanmax(np.where(np.isinf(u.bound.rho(k)), 0, np.abs(s_G - u.bound.centre(k)) / u.bound.rho(k)))
+                for k in window]
+    assert u._step == window[int(np.argmin(distance))] != clock
+    assert np.array_equal(info["reference_state"], u.reference.state[u._step])
+    assert term == (not u.bound.check(s_G, u._step).inside)
+    # a fall in the grace ends the episode (violated "fall"); the unchecked grace without re-phasing runs on
+    ends = {}
+    for rephase in (False, True):
+        env = make_env("bolt", randomise_push=0.01, randomise_push_grace_s=2.0, randomise_push_grace_rules=True,
+                       randomise_push_rephase=rephase)
+        env.reset(seed=3)
+        env.unwrapped.randomisers["randomise_push"].pushes = {0: np.zeros(3)}  # a push of nothing: 2 s of grace
+        for t in range(300):
+            *_, term, _, info = env.step(np.zeros(6))  # no torque: Bolt falls
+            if term:
+                ends[rephase] = (t, info["violated"], env.unwrapped.sim.get_state()[0])
+                break
+    assert set(ends) == {True} and ends[True][1] == ("fall",)
+    assert fallen(ends[True][2], u.robot.r0)
+
+
 def test_draws_are_seeded_and_repeatable():
     actions = np.random.default_rng(2).uniform(-0.3, 0.3, (30, 6))
     a, b = make_env("bolt", epsilon=10.0, **ALL), make_env("bolt", epsilon=10.0, **ALL)
@@ -215,7 +252,10 @@ def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
     ({"randomise_push_widen": 3.0}, "randomise_push_widen"),
     ({"randomise_push": 0.3, "randomise_push_widen": 3.0}, "randomise_push_widen"),
     ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_widen": 0.5}, "randomise_push_widen"),
-    ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_widen": 50.0}, "randomise_push_widen")])
+    ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_widen": 50.0}, "randomise_push_widen"),
+    ({"randomise_push_rephase": True}, "randomise_push_rephase"),
+    ({"randomise_push": 0.3, "randomise_push_rephase": True}, "randomise_push_rephase"),
+    ({"randomise_push": 0.3, "randomise_push_grace_s": 0.5, "randomise_push_rephase": "yes"}, "randomise_push_rephase")])
 def test_bad_values_are_one_line_errors_naming_the_field(fields, field):
     with pytest.raises(ValueError, match=field) as err:
         EnvConfig.from_flat(**fields)

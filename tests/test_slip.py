@@ -173,6 +173,20 @@ def test_bound_contains_reference_and_rejects_just_beyond(kind, params, speed):
     assert not bound.check(np.full(6, np.nan), 0).inside
 
 
+def test_nearest_step_is_the_reference_state_itself_and_follows_a_shifted_phase():
+    """The SLIP bound's nearest step to s_S(k) within half a cycle is k; to the state a few steps on it
+    is that step; the window is clipped to the reference; an unbounded dimension does not count."""
+    ref = reference(BOLT, 1.05, 0.005, horizon_s=3.0)
+    bound, half = make_bound("slip", ref), int(np.ceil(ref.gait.period / ref.dt)) // 2
+    for k in (0, 40, 97, ref.n_steps - 1):
+        assert bound.nearest(ref.state_at(k), k - half, k + half) == k
+        shifted = min(k + half // 2, ref.n_steps - 1)
+        far = ref.state_at(shifted) + np.array([1e3, 0, 0, 0, 0, 0])  # x is unbounded
+        assert bound.nearest(far, k - half, k + half) == shifted
+    const = make_bound("const", ref)  # y and ẋ only, centred on the target speed at every step: a tie, the earliest
+    assert const.nearest(ref.state_at(50), 40, 60) == 40
+
+
 def test_const_bound_centres_on_target_speed():
     ref = reference(BOLT, 1.05, 0.005, horizon_s=2.0)
     bound = ConstBound(ref)

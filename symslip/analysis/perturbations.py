@@ -43,6 +43,7 @@ import gymnasium as gym
 import numpy as np
 
 from symslip.envs.terms.randomisations import ActionDelay, load_base, scale_torque_limit
+from symslip.envs.terms.terminations import FALL_HEIGHT, FALL_TILT
 
 GROUND_START_X = 1.5
 """Ground perturbations begin this far along world x [m] (the robots start near x = 0 and reach it at ~1.5 s)."""
@@ -50,10 +51,6 @@ GROUND_CELL = 0.02
 """Heightfield grid spacing [m]."""
 GROUND_EXTENT = ((-2.0, 10.0), (-3.0, 3.0))
 """Heightfield extent in world x and y [m]; a floor plane half a metre below catches what leaves it."""
-FALL_HEIGHT = 0.5
-"""A fall: the base frame below this fraction of the leg's rest length r0 above the ground…"""
-FALL_TILT = 0.8
-"""…or roll or pitch beyond this [rad]."""
 PUSH_STEP = 300
 """Default control step of a push (plus a random phase of the SLIP cycle)."""
 

@@ -149,12 +149,12 @@ class EnvConfig:
                   randomise_latency: int = 0, randomise_push: float = 0.0, randomise_push_interval_s: float = 3.0,
                   randomise_push_grace_s: float = 0.0, sync_reward: float = 0.0,
                   randomise_push_grace_rules: bool = False, randomise_push_widen: float = 0.0,
-                  pitch_bound: float = 0.0) -> EnvConfig:
+                  pitch_bound: float = 0.0, randomise_push_rephase: bool = False) -> EnvConfig:
         """The config of the flat env fields that :class:`symslip.sac.SACConfig` (and ``make_env``)
         use: a weight 0 or False (``pitch_bound``: 0) turns a term off; ``leg_clearance``,
         ``leg_scale`` and ``leg_lateral`` are the leg reward's options; a randomisation 0 or None is
-        off, ``randomise_push_interval_s``, ``randomise_push_grace_s``, ``randomise_push_grace_rules``
-        and ``randomise_push_widen`` are the push's options."""
+        off, ``randomise_push_interval_s``, ``randomise_push_grace_s``, ``randomise_push_grace_rules``,
+        ``randomise_push_widen`` and ``randomise_push_rephase`` are the push's options."""
         if leg_reward == 0 and leg_lateral:
             raise ValueError("leg_lateral adds a term to leg_reward's kernel: it needs leg_reward > 0")
         if leg_reward == 0 and leg_clearance > 0:
@@ -175,7 +175,7 @@ class EnvConfig:
                    randomisation=_randomisation(randomise_payload, randomise_friction, randomise_strength,
                                                 randomise_latency, randomise_push, randomise_push_interval_s,
                                                 randomise_push_grace_s, randomise_push_grace_rules,
-                                                randomise_push_widen))
+                                                randomise_push_widen, randomise_push_rephase))
 
     @classmethod
     def flat_fields(cls) -> tuple[str, ...]:
@@ -190,7 +190,7 @@ def _number(name: str, value) -> float:
 
 
 def _randomisation(payload, friction, strength, latency, push, interval_s, grace_s, grace_rules,
-                   widen) -> Randomisation:
+                   widen, rephase) -> Randomisation:
     """The randomisation section of the flat fields (a value 0 or None: off; a negative one is named)."""
     values = {"randomise_payload": payload, "randomise_strength": strength, "randomise_push": push}
     for name, value in values.items():
@@ -200,9 +200,13 @@ def _randomisation(payload, friction, strength, latency, push, interval_s, grace
         raise ValueError(f"randomise_latency must be an integer >= 0 control steps (0: off), got {latency!r}")
     if friction is not None and (isinstance(friction, str) or np.ndim(friction) != 1 or len(friction) != 2):
         raise ValueError(f"randomise_friction must be a range [lo, hi] (None: off), got {friction!r}")
-    if not push and (interval_s != RandomPush.interval_s or grace_s != RandomPush.grace_s or grace_rules or widen):
-        raise ValueError("randomise_push_interval_s, randomise_push_grace_s, randomise_push_grace_rules and "
-                         "randomise_push_widen are the push's options: they need randomise_push > 0")
+    if not isinstance(rephase, bool | np.bool_):
+        raise ValueError(f"randomise_push_rephase must be true or false, got {rephase!r}")
+    if not push and (interval_s != RandomPush.interval_s or grace_s != RandomPush.grace_s or grace_rules or widen
+                     or rephase):
+        raise ValueError("randomise_push_interval_s, randomise_push_grace_s, randomise_push_grace_rules, "
+                         "randomise_push_widen and randomise_push_rephase are the push's options: they need "
+                         "randomise_push > 0")
     return Randomisation(
         payload=RandomPayload(float(payload)) if payload else None,
         friction=None if friction is None else RandomFriction(*(_number("randomise_friction", v) for v in friction)),
@@ -210,4 +214,4 @@ def _randomisation(payload, friction, strength, latency, push, interval_s, grace
         latency=RandomLatency(int(latency)) if latency else None,
         push=RandomPush(float(push), _number("randomise_push_interval_s", interval_s),
                         _number("randomise_push_grace_s", grace_s), bool(grace_rules),
-                        _number("randomise_push_widen", widen)) if push else None)
+                        _number("randomise_push_widen", widen), bool(rephase)) if push else None)

@@ -24,6 +24,7 @@ from symslip.envs.terms.observations import Observed, observation_layout, observ
 from symslip.envs.terms.rewards import PowerTorque
 from symslip.envs.terms.starts import Start
 from symslip.envs.terms.state import StepState
+from symslip.envs.terms.terminations import fallen
 from symslip.groups import Symmetry, analyse_robot, mirror_state
 from symslip.robots import Robot, load_robot
 from symslip.robots.capacity import leg_capacity
@@ -80,7 +81,7 @@ class LocomotionEnv(gym.Env):
         lim = self.robot.limits
         self._tau_max, self.qd_scale, self._power = lim.torque, 1.0 / lim.velocity, PowerTorque(lim)
         self.torque_limit = lim.torque  # the actuators' limit now (randomise_strength scales it)
-        self._step, self._lead = 0, 0
+        self._step, self._t, self._lead = 0, 0, 0  # the reference's step, the episode's, the leading side
         self.start = Start(self, config.start)
         self._start_step = self.start.apex_step
         self.reward_terms = {t.name: t.bind(self) for t in config.rewards.terms()}
@@ -92,7 +93,7 @@ class LocomotionEnv(gym.Env):
     def _build_reference(self) -> None:
         """The SLIP reference (one per robot, speed, dt: cached by symslip.slip, so resets never
         recompute it) and its bound. Episodes start in cycle 0, so the horizon covers one cycle more
-        than an episode."""
+        than an episode, and with ``randomise_push_rephase`` half a cycle more per push."""
         config, robot = self.config, self.robot
         k_rel, apex = config.reference.k_rel, config.reference.apex_height
         apex = DEFAULT_APEX_HEIGHT if apex is None else apex
@@ -101,7 +102,12 @@ class LocomotionEnv(gym.Env):
                                                     leg_capacity(robot))
         params = SlipParams(mass=robot.mass, r0=robot.r0, n_stance_legs=robot.n_stance_legs, k_rel=k_rel)
         period = periodic_gait(params, config.speed, apex_height=apex).period
-        horizon = (config.max_episode_steps + int(np.ceil(period / self.dt)) + 1) * self.dt
+        self.cycle_steps = int(np.ceil(period / self.dt))
+        push, extra = config.randomisation.push, 0
+        if push is not None and push.rephase:
+            pushes = int(np.ceil(config.max_episode_steps / max(1, int(round(push.interval_s / self.dt)))))
+            extra = pushes * (self.cycle_steps // 2 + 1)
+        horizon = (config.max_episode_steps + self.cycle_steps + 1 + extra) * self.dt
         self.reference = slip_reference(params, config.speed, self.dt, horizon_s=horizon, apex_height=apex)
         self.apex_height = apex
         self.bound = make_bound(config.terminations.bound.kind, self.reference, config.terminations.bound.epsilon)
@@ -109,6 +115,12 @@ class LocomotionEnv(gym.Env):
     def carrying(self, step: int) -> np.ndarray:
         """1.0 for each foot of the set that carries the stance of ``step``'s SLIP cycle."""
         return self.stance_sets.carrying(self.reference.cycle[step], self._lead)
+
+    def rephase(self, s_G: np.ndarray) -> None:
+        """Re-phase the reference's clock: its step becomes the one within half a cycle of it whose
+        bound centre is nearest the CoM state s_G (:meth:`symslip.slip.bound._Bound.nearest`)."""
+        half = self.cycle_steps // 2
+        self._step = self.bound.nearest(s_G, self._step - half, self._step + half)
 
     def set_epsilon(self, epsilon: float) -> None:
         """Rescale the bound (its curriculum); takes effect at the next check."""
@@ -163,7 +175,7 @@ class LocomotionEnv(gym.Env):
         for randomiser in self.randomisers.values():  # the model of the episode, mirrored with its start
             randomiser.reset(self.np_random, R)
         self.sim.set_state(q, v)
-        self._step = self._start_step
+        self._step, self._t = self._start_step, 0
         obs, s_G = self._observe(q, v, self.sim.contacts(), self._step)
         return obs, {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
                      "reference_grf": self.reference.grf[self._step].copy()}
@@ -175,7 +187,7 @@ class LocomotionEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
         a = np.clip(a, -1.0, 1.0)
-        t = self._step - self._start_step
+        t = self._t
         for randomiser in self.randomisers.values():
             a = randomiser.action(a)
             randomiser.before_step(t)
@@ -187,8 +199,11 @@ class LocomotionEnv(gym.Env):
             tau = np.clip(a * self._tau_max, -self.torque_limit, self.torque_limit)
             self.sim.step(tau, self.config.substeps)
         self._step += 1
+        self._t += 1
         q, v = self.sim.get_state()
         contacts, forces = self.sim.foot_contacts()
+        if any(r.rephase(t) for r in self.randomisers.values()):  # a push's grace ends: rejoin the orbit
+            self.rephase(self.body.centroidal(q, v)[0])
         carrying = None if self.stance_sets is None else self.carrying(self._step)
         obs, s_G = self._observe(q, v, contacts, self._step, carrying)
         widening = max((r.widening(t) for r in self.randomisers.values()), default=1.0)
@@ -207,7 +222,9 @@ class LocomotionEnv(gym.Env):
         for name, dimension, contact, fails in self._rules:
             if self.curriculum[name] and not (contact and rules_excused) and fails(state):
                 inside, violated = False, (*violated, dimension)
-        truncated = (self._step - self._start_step) >= self.config.max_episode_steps
+        if any(r.falls_end(t) for r in self.randomisers.values()) and fallen(q, self.robot.r0):
+            inside, violated = False, (*violated, "fall")
+        truncated = self._t >= self.config.max_episode_steps
         info = {"com_state": s_G, "reference_state": self.reference.state[self._step].copy(),
                 "reference_in_stance": self.reference.in_stance_at(self._step), "violated": violated,
                 "reference_grf": self.reference.grf[self._step].copy(), "contacts": contacts, "foot_force_z": forces,

@@ -67,6 +67,7 @@ class SACConfig:
     randomise_push_grace_s: float = 0.0   # the space-time bound unchecked this long after each push (0: checked)
     randomise_push_grace_rules: bool = False  # True: the contact rules (stance, flight bound) unchecked in that grace too
     randomise_push_widen: float = 0.0     # k > 1: in that grace the bound checked at k× its widths, narrowing linearly to 1× (0: unchecked)
+    randomise_push_rephase: bool = False  # True: a fall ends the episode in that grace, and the reference's clock is re-phased where it ends
     # symmetry
     symmetry: str = "none"                # "none" | "loss" | "augment" | "equivariant" | '+'-combination
     sym_loss_weight: float = 1.0

@@ -155,7 +155,8 @@ LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
     "batch": ("the robot's batch size", ("batch_size",)),
     "randomisation": ("the domain randomisation", ("randomise_payload", "randomise_friction", "randomise_strength",
                                                   "randomise_latency", "randomise_push", "randomise_push_grace_s",
-                                                  "randomise_push_grace_rules", "randomise_push_widen")),
+                                                  "randomise_push_grace_rules", "randomise_push_widen",
+                                                  "randomise_push_rephase")),
 }
 """The levers a preset sets, by slug: what each is and the fields that carry it. An ablation sets a lever's
 fields back to the paper's (SACConfig's defaults): :func:`ablations`."""

@@ -81,6 +81,16 @@ class _Bound:
             return _INSIDE
         return BoundCheck(False, tuple(d for d, o in zip(DIMS, ok.tolist()) if not o))
 
+    def nearest(self, s_G: np.ndarray, lo: int, hi: int) -> int:
+        """The step k in [lo, hi] (clipped to the reference) whose centre is nearest s_G in the bound's
+        own norm, max over the dimensions of |s_G − c(k)| / ρ(k) (an unbounded dimension counts 0);
+        ties go to the earliest step."""
+        lo, hi = max(0, int(lo)), min(self.reference.n_steps - 1, int(hi))
+        unit = self._unit_rho[lo:hi + 1]
+        with np.errstate(invalid="ignore"):
+            distance = np.where(np.isinf(unit), 0.0, np.abs(np.subtract(s_G, self._centre[lo:hi + 1])) / unit)
+        return lo + int(np.argmin(np.nan_to_num(distance, nan=np.inf).max(axis=1)))
+
     def contains(self, states: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """Vectorised membership: states (B, 6), steps (B,) → (B,) bool."""
         steps = np.asarray(steps)

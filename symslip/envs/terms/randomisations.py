@@ -18,7 +18,11 @@ seeded RNG (after the start's draws), each term with its options; every one is o
   the push narrowing linearly back to its own when the grace ends (a recovery that must close the
   error in time, back onto the reference's clock); the contact rules (stance and flight bounds) are
   checked in the grace too, unless ``randomise_push_grace_rules`` (then a recovery may put a foot down
-  out of the reference's turn).
+  out of the reference's turn). With ``randomise_push_rephase`` a fall ends the episode in the grace
+  (base height and tilt, :func:`~symslip.envs.terms.terminations.fallen`), and when it ends the
+  reference's clock is re-phased to the step of the bound nearest the CoM state within half a
+  cycle (:meth:`LocomotionEnv.rephase`): a recovery is paid for surviving, and rejoins the
+  reference's orbit at the phase it has reached instead of the time-locked one.
 
 Mirror symmetry holds: payload, friction and strength are symmetric quantities, the latency the same
 for every joint, and a push's direction is mirrored with the start (``reset(options={"mirror": g})``
@@ -89,6 +93,14 @@ class Randomiser:
     def widening(self, t: int) -> float:
         """The factor (>= 1) on the space-time bound's widths after the ``t``-th step."""
         return 1.0
+
+    def falls_end(self, t: int) -> bool:
+        """Whether a fall ends the episode after the ``t``-th step (where the bound may not)."""
+        return False
+
+    def rephase(self, t: int) -> bool:
+        """Whether the reference's clock is re-phased after the ``t``-th step, before the bound's check."""
+        return False
 
 
 def _fraction(name: str, value: float) -> None:
@@ -197,13 +209,15 @@ class RandomPush:
     """``randomise_push=v``: a base velocity change of magnitude ~ U[0, v] m/s in a horizontal direction
     ~ U[0, 2π) at a uniformly drawn step of every ``interval_s`` window; the bound unchecked for
     ``grace_s`` after it (or, ``widen`` k > 1, its widths × 1 + (k − 1)(1 − τ/grace_s) at τ after it),
-    and the contact rules too if ``grace_rules``."""
+    and the contact rules too if ``grace_rules``; ``rephase``: a fall ends the episode in the grace,
+    and the reference's clock is re-phased where it ends."""
 
     speed: float
     interval_s: float = 3.0
     grace_s: float = 0.0
     grace_rules: bool = False
     widen: float = 0.0
+    rephase: bool = False
     name: ClassVar[str] = "randomise_push"
 
     def __post_init__(self):
@@ -223,11 +237,14 @@ class RandomPush:
         if self.widen and not self.grace_s:
             raise ValueError("randomise_push_widen widens the bound over the push's grace: it needs "
                              "randomise_push_grace_s > 0")
+        if self.rephase and not self.grace_s:
+            raise ValueError("randomise_push_rephase re-phases the reference's clock where the push's grace ends: "
+                             "it needs randomise_push_grace_s > 0")
 
     def bind(self, env: LocomotionEnv) -> Randomiser:
         sim, v, episode, rules = env.sim, self.speed, env.config.max_episode_steps, self.grace_rules
         every = max(1, int(round(self.interval_s / env.dt)))
-        grace, widen = int(round(self.grace_s / env.dt)), self.widen
+        grace, widen, rephase = int(round(self.grace_s / env.dt)), self.widen, self.rephase
 
         class Bound(Randomiser):
             def reset(self, rng, R):
@@ -254,5 +271,11 @@ class RandomPush:
 
             def excused_rules(self, t):
                 return rules and t - self.last < grace
+
+            def falls_end(self, t):
+                return rephase and t - self.last < grace
+
+            def rephase(self, t):
+                return rephase and t - self.last == grace
 
         return Bound()

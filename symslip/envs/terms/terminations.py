@@ -6,7 +6,8 @@ contact rule fails (its name added to them), or where the base pitches too far (
 These rules are deviations from the paper; each can be switched off and on while the env lives (the
 trainer's curriculum), so the config says which rules the task has, ``env.curriculum`` which of them
 are on now (all when the env is built). A push's grace may excuse the contact rules
-(``randomise_push_grace_rules``), never the pitch bound."""
+(``randomise_push_grace_rules``), never the pitch bound; in a re-phasing grace
+(``randomise_push_rephase``) a fall (:func:`fallen`) ends the episode in the bound's place."""
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -78,6 +79,24 @@ class FlightBound:
     def bind(self, env: LocomotionEnv) -> Rule:
         free = airborne(env.reference, env.config.control_hz)
         return lambda s: free[s.step] and s.contacts.any()
+
+
+FALL_HEIGHT = 0.5
+"""A fall: the base frame below this fraction of the leg's rest length r0 above the ground…"""
+FALL_TILT = 0.8
+"""…or roll or pitch beyond this [rad]."""
+
+
+def roll(q: np.ndarray) -> float:
+    """The base's roll [rad] (Z-Y-X Euler angles) of a configuration ``q`` with the base
+    quaternion (x, y, z, w) at ``q[3:7]``."""
+    x, y, z, w = q[3:7]
+    return float(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
+
+
+def fallen(q: np.ndarray, r0: float) -> bool:
+    """Base below FALL_HEIGHT·r0 above the flat ground, or roll or pitch beyond FALL_TILT."""
+    return bool(q[2] < FALL_HEIGHT * r0 or max(abs(roll(q)), abs(pitch(q))) > FALL_TILT)
 
 
 def pitch(q: np.ndarray) -> float:
