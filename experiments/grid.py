@@ -244,7 +244,7 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
                 run_config=tune.RunConfig(name="grid", storage_path=str(out / "ray"), verbose=1,
                                           failure_config=tune.FailureConfig(max_failures=max_failures)),
             )
-            outcomes += [(res.config["spec"], res.error) for res in tuner.fit()]
+            outcomes += paired_outcomes(todo, tuner.fit())
     completed, failed, ended = [], {}, {}
     for group, error in outcomes:
         for spec in group if isinstance(group, list) else [group]:
@@ -259,6 +259,22 @@ def run_grid(trials: list[dict], out: Path, overrides: dict, address: str | None
     with _locked(out):
         _write_json(out / "summary.json", _merged(out / "summary.json", summary))
     return summary
+
+
+def paired_outcomes(todo: list, results) -> list[tuple]:
+    """(group, error) for each group of ``todo`` from Tune's ``results``: a result whose trial failed
+    before it started carries no config, so a group that no result names gets the error of those
+    (or says that it reported nothing)."""
+    outcomes, unnamed = [], []
+    for res in results:
+        spec = (res.config or {}).get("spec")
+        if spec is None:
+            unnamed.append(res.error)
+        else:
+            outcomes.append((spec, res.error))
+    named = [group for group, _ in outcomes]
+    lost = next((e for e in unnamed if e is not None), None) or RuntimeError("its Ray trial reported no result")
+    return outcomes + [(group, lost) for group in todo if group not in named]
 
 
 @contextmanager

@@ -212,6 +212,20 @@ def tiny_spec(out: Path, seed: int = 0, **overrides) -> dict:
             "overrides": {**TINY, **overrides}, "out": str(out), "eval_episodes": 1}
 
 
+def test_a_trial_that_fails_before_it_starts_is_named_among_the_failed():
+    """Tune gives a trial that failed before it started (its trainable not importable in the worker)
+    no config: its group is paired by elimination and reported failed with that error."""
+    from types import SimpleNamespace
+
+    grid = load_grid()
+    groups = [{"trial": dict(robot="bolt", speed=1.05, bound="slip", symmetry=s, seed=0)} for s in ("none", "equivariant")]
+    results = [SimpleNamespace(config={"spec": groups[0]}, error=None),
+               SimpleNamespace(config=None, error=RuntimeError("worker: No module named 'symslip'"))]
+    paired = grid.paired_outcomes(groups, results)
+    assert paired == [(groups[0], None), (groups[1], results[1].error)]
+    assert str(grid.paired_outcomes(groups[1:], [])[0][1]) == "its Ray trial reported no result"
+
+
 def test_trials_record_how_they_ended_and_a_trained_one_is_only_evaluated(tmp_path):
     grid = load_grid()
     cases = {"steps": {}, "reached": {"eval_interval": 100, "stop_eval_length": 1}, "budget": {"time_limit_s": 1e-3}}
