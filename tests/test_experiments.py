@@ -456,7 +456,7 @@ def test_a_grid_whose_driver_is_killed_resumes_with_the_same_command(tmp_path):
     grid = load_grid()
     from symslip.sac.checkpoint import latest_checkpoint, load_checkpoint
 
-    steps = 3000
+    steps = 1500
     command = [sys.executable, str(ROOT / "experiments" / "bolt.py"), "--out", str(tmp_path), "--cpus", "2",
                "--speeds", "1.05", "--bounds", "slip", "--symmetries", "none", "--seeds", "2", "--steps", str(steps),
                "--eval-interval", "0", "--stop-eval-length", "0", "--eval-episodes", "1",

@@ -1,5 +1,5 @@
 """How a policy's training episodes end after a backward push: the policy's own training env (the SLIP
-bound, the contact rules, the push's grace and widening as its config has them, or the grace as given), a change of the base
+bound, the contact rules, the push's grace, widening and re-phasing as its config has them, or the grace as given), a change of the base
 velocity of −0.3 m/s along x at control step 300 plus a random phase of the SLIP cycle (as `symslip
 robustness` pushes), deterministic actions, and the reason each episode ends.
 
@@ -30,7 +30,8 @@ def main() -> None:
     fields = {**policy.config.to_dict(), "randomise_push": 0.01,  # a push term for its grace; its own pushes replaced
               "randomise_push_grace_s": trained.get("randomise_push_grace_s", 0.0) if args.grace is None else args.grace,
               "randomise_push_grace_rules": args.rules or trained.get("randomise_push_grace_rules", False),
-              "randomise_push_widen": trained.get("randomise_push_widen", 0.0)}
+              "randomise_push_widen": trained.get("randomise_push_widen", 0.0),
+              "randomise_push_rephase": trained.get("randomise_push_rephase", False)}
     env = make_config_env(SACConfig.from_dict(fields))
     ends: Counter = Counter()
     u = env.unwrapped
