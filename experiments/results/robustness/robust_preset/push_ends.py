@@ -45,8 +45,8 @@ def main() -> None:
             if term or trunc:
                 break
         why, after = end_reason(term, info), t - at
-        ends[why if why == "time limit" or after < 0 else f"{why}, {50 * (after // 50)}–{50 * (after // 50) + 49} "
-             f"steps after the push"] += 1
+        ends[why if why == "time limit" else f"{why}, before the push" if after < 0 else
+             f"{why}, {50 * (after // 50)}–{50 * (after // 50) + 49} steps after the push"] += 1
     print(f"{args.run}: grace {fields['randomise_push_grace_s']:g} s{' (contact rules too)' if fields['randomise_push_grace_rules'] else ''}, "
           f"push {args.push:+g} m/s at step 300 + a random phase, {args.episodes} episodes")
     for why, n in sorted(ends.items(), key=lambda kv: -kv[1]):
