@@ -43,7 +43,8 @@ import gymnasium as gym
 import numpy as np
 
 from symslip.envs.terms.randomisations import ActionDelay, load_base, scale_torque_limit
-from symslip.envs.terms.terminations import FALL_HEIGHT, FALL_TILT
+from symslip.envs.terms.terminations import FALL_CAUSES, FALL_HEIGHT, FALL_TILT
+from symslip.envs.terms.terminations import fall_cause as _fall_cause
 
 GROUND_START_X = 1.5
 """Ground perturbations begin this far along world x [m] (the robots start near x = 0 and reach it at ~1.5 s)."""
@@ -84,20 +85,12 @@ def base_pose(sim) -> tuple[np.ndarray, np.ndarray]:
     return q[:3].copy(), pin.rpy.matrixToRpy(pin.Quaternion(q[3:7]).toRotationMatrix())
 
 
-FALL_CAUSES = ("height", "pitch", "roll")
-"""How a robot falls (:func:`fall_cause`)."""
-
-
 def fall_cause(sim, ground_height: float = 0.0, pose: tuple[np.ndarray, np.ndarray] | None = None) -> str | None:
-    """How the robot has fallen: ``"height"`` (base below FALL_HEIGHT·r0 above the ground), else
-    ``"pitch"`` or ``"roll"`` (the larger, beyond FALL_TILT); None: it stands. ``pose``: the
-    :func:`base_pose` already read at this state."""
+    """How the robot has fallen (the env's criterion, :func:`symslip.envs.terms.terminations.fall_cause`:
+    ``"height"``, ``"pitch"``, ``"roll"`` or None) with its base height measured above ``ground_height``
+    and pinocchio's roll and pitch. ``pose``: the :func:`base_pose` already read at this state."""
     pos, rpy = base_pose(sim) if pose is None else pose
-    if pos[2] - ground_height < FALL_HEIGHT * sim.robot.r0:
-        return "height"
-    if max(abs(rpy[0]), abs(rpy[1])) > FALL_TILT:
-        return "pitch" if abs(rpy[1]) >= abs(rpy[0]) else "roll"
-    return None
+    return _fall_cause(pos[2] - ground_height, rpy[0], rpy[1], sim.robot.r0)
 
 
 def fallen(sim, ground_height: float = 0.0) -> bool:

@@ -94,9 +94,24 @@ def roll(q: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
 
 
+FALL_CAUSES = ("height", "pitch", "roll")
+"""How a robot falls (:func:`fall_cause`)."""
+
+
+def fall_cause(height: float, roll: float, pitch: float, r0: float) -> str | None:
+    """How a base at ``height`` above the ground with ``roll`` and ``pitch`` [rad] has fallen:
+    ``"height"`` (below FALL_HEIGHT·r0), else ``"pitch"`` or ``"roll"`` (the larger, beyond
+    FALL_TILT); None: it stands."""
+    if height < FALL_HEIGHT * r0:
+        return "height"
+    if max(abs(roll), abs(pitch)) > FALL_TILT:
+        return "pitch" if abs(pitch) >= abs(roll) else "roll"
+    return None
+
+
 def fallen(q: np.ndarray, r0: float) -> bool:
-    """Base below FALL_HEIGHT·r0 above the flat ground, or roll or pitch beyond FALL_TILT."""
-    return bool(q[2] < FALL_HEIGHT * r0 or max(abs(roll(q)), abs(pitch(q))) > FALL_TILT)
+    """Whether the base of configuration ``q`` has fallen (:func:`fall_cause`) over the flat ground."""
+    return fall_cause(q[2], roll(q), pitch(q), r0) is not None
 
 
 def pitch(q: np.ndarray) -> float:
