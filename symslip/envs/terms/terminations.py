@@ -81,12 +81,6 @@ class FlightBound:
         return lambda s: free[s.step] and s.contacts.any()
 
 
-FALL_HEIGHT = 0.5
-"""A fall: the base frame below this fraction of the leg's rest length r0 above the ground…"""
-FALL_TILT = 0.8
-"""…or roll or pitch beyond this [rad]."""
-
-
 def roll(q: np.ndarray) -> float:
     """The base's roll [rad] (Z-Y-X Euler angles) of a configuration ``q`` with the base
     quaternion (x, y, z, w) at ``q[3:7]``."""
@@ -94,31 +88,35 @@ def roll(q: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
 
 
+def pitch(q: np.ndarray) -> float:
+    """The base's pitch [rad] (Z-Y-X Euler angles) of a configuration ``q`` with the base
+    quaternion (x, y, z, w) at ``q[3:7]``."""
+    x, y, z, w = q[3:7]
+    return float(np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0)))
+
+
+FALL_HEIGHT = 0.5
+"""A fall: the base frame below this fraction of the leg's rest length r0 above the ground…"""
+FALL_TILT = 0.8
+"""…or roll or pitch beyond this [rad]."""
 FALL_CAUSES = ("height", "pitch", "roll")
 """How a robot falls (:func:`fall_cause`)."""
 
 
-def fall_cause(height: float, roll: float, pitch: float, r0: float) -> str | None:
-    """How a base at ``height`` above the ground with ``roll`` and ``pitch`` [rad] has fallen:
-    ``"height"`` (below FALL_HEIGHT·r0), else ``"pitch"`` or ``"roll"`` (the larger, beyond
+def fall_cause(height: float, roll_angle: float, pitch_angle: float, r0: float) -> str | None:
+    """How a base at ``height`` above the ground, rolled and pitched by the given angles [rad], has
+    fallen: ``"height"`` (below FALL_HEIGHT·r0), else ``"pitch"`` or ``"roll"`` (the larger, beyond
     FALL_TILT); None: it stands."""
     if height < FALL_HEIGHT * r0:
         return "height"
-    if max(abs(roll), abs(pitch)) > FALL_TILT:
-        return "pitch" if abs(pitch) >= abs(roll) else "roll"
+    if max(abs(roll_angle), abs(pitch_angle)) > FALL_TILT:
+        return "pitch" if abs(pitch_angle) >= abs(roll_angle) else "roll"
     return None
 
 
 def fallen(q: np.ndarray, r0: float) -> bool:
     """Whether the base of configuration ``q`` has fallen (:func:`fall_cause`) over the flat ground."""
     return fall_cause(q[2], roll(q), pitch(q), r0) is not None
-
-
-def pitch(q: np.ndarray) -> float:
-    """The base's pitch [rad] (Z-Y-X Euler angles) of a configuration ``q`` with the base
-    quaternion (x, y, z, w) at ``q[3:7]``."""
-    x, y, z, w = q[3:7]
-    return float(np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0)))
 
 
 @dataclass(frozen=True)
