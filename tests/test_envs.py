@@ -134,8 +134,9 @@ STRIDE = {**GAIT, "start": "stride"}
                                            ("bolt", LATERAL), ("solo", LATERAL), ("bolt", GAIT), ("solo", GAIT),
                                            ("bolt", WIDE), ("solo", WIDE), ("bolt", STANCE), ("solo", STANCE),
                                            ("bolt", STRIDE), ("bolt", {**GAIT, "reference": "feasible"}),
-                                           ("bolt", {**GAIT, "reference": "feasible", "leg_lateral": True}),
-                                           ("solo", {**GAIT, "leg_lateral": True})])
+                                           ("bolt", {**GAIT, "reference": "feasible", "leg_lateral": True,
+                                                     "upright_reward": 0.5}),
+                                           ("solo", {**GAIT, "leg_lateral": True, "upright_reward": 0.5})])
 def test_mdp_is_symmetric(robot, levers):
     """A mirrored start and mirrored actions give the mirrored rollout, for every group element.
 
@@ -660,6 +661,24 @@ def test_flight_reward_scales_r_p_by_the_feet_down_in_the_reference_flight():
         assert r1 == pytest.approx(r0 * (1 - 0.5 * share), abs=1e-12)
         penalised += share > 0
     assert penalised > 0
+
+
+def test_upright_reward_scales_r_p_by_the_trunks_tilt():
+    """upright_reward: r(w) = r(0)·(1 − w·min(1, (roll² + pitch²)/0.8²)), roll and pitch pinocchio's
+    Z-Y-X angles of the base, same start and actions; the random rollout tilts, and is penalised."""
+    import pinocchio as pin
+
+    actions = np.random.default_rng(7).uniform(-1.0, 1.0, (150, 6))
+    tilts = []
+    for r0, r1, env, _ in weighted_steps("upright_reward", 5, actions):
+        x = env.unwrapped.sim.get_state()[0][3:7]
+        roll, pitch, _ = pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix())
+        tilt = min(1.0, (roll**2 + pitch**2) / 0.8**2)
+        assert r1 == pytest.approx(r0 * (1 - 0.5 * tilt), rel=1e-7)  # the angles agree to ~1e-9
+        tilts.append(tilt)
+    assert max(tilts) > 0.05 and len(tilts) > 20
+    with pytest.raises(ValueError, match="upright_reward must be in"):
+        make_env("bolt", upright_reward=1.5)
 
 
 def test_sync_reward_scales_r_p_by_the_share_of_split_stance_sets():

@@ -11,7 +11,7 @@ from symslip.envs.terms.legs import LEG_REWARD_SCALE, LegReward, SwingReward
 from symslip.envs.terms.observations import CLOCKS, OBSERVATIONS
 from symslip.envs.terms.randomisations import (RandomFriction, RandomLatency, RandomPayload, RandomPush,
                                                RandomStrength)
-from symslip.envs.terms.rewards import FlightReward, StanceReward, SyncReward
+from symslip.envs.terms.rewards import FlightReward, StanceReward, SyncReward, UprightReward
 from symslip.envs.terms.starts import GAIT_STARTS, STARTS
 from symslip.envs.terms.terminations import FlightBound, PitchBound, SpaceTimeBound, StanceBound
 
@@ -68,6 +68,7 @@ class Rewards:
     swing: SwingReward | None = None
     flight: FlightReward | None = None
     sync: SyncReward | None = None
+    upright: UprightReward | None = None
 
     def __post_init__(self):
         if self.swing is not None and (self.leg is None or self.leg.clearance <= 0):
@@ -75,7 +76,7 @@ class Rewards:
                              "(on the ground it would reward the off set for touching down in the stance)")
 
     def terms(self) -> list:
-        return [t for t in (self.stance, self.leg, self.swing, self.flight, self.sync) if t is not None]
+        return [t for t in (self.stance, self.leg, self.swing, self.flight, self.sync, self.upright) if t is not None]
 
 
 @dataclass(frozen=True)
@@ -149,7 +150,8 @@ class EnvConfig:
                   randomise_latency: int = 0, randomise_push: float = 0.0, randomise_push_interval_s: float = 3.0,
                   randomise_push_grace_s: float = 0.0, sync_reward: float = 0.0,
                   randomise_push_grace_rules: bool = False, randomise_push_widen: float = 0.0,
-                  pitch_bound: float = 0.0, randomise_push_rephase: bool = False) -> EnvConfig:
+                  pitch_bound: float = 0.0, randomise_push_rephase: bool = False,
+                  upright_reward: float = 0.0) -> EnvConfig:
         """The config of the flat env fields that :class:`symslip.sac.SACConfig` (and ``make_env``)
         use: a weight 0 or False (``pitch_bound``: 0) turns a term off; ``leg_clearance``,
         ``leg_scale`` and ``leg_lateral`` are the leg reward's options; a randomisation 0 or None is
@@ -168,7 +170,8 @@ class EnvConfig:
                    reference=Reference(reference, float(k_rel), None if apex_height is None else float(apex_height)),
                    observation=Observation(observation, clock),
                    rewards=Rewards(off(float(stance_reward), StanceReward), leg, off(float(swing_reward), SwingReward),
-                                   off(float(flight_reward), FlightReward), off(float(sync_reward), SyncReward)),
+                                   off(float(flight_reward), FlightReward), off(float(sync_reward), SyncReward),
+                                   off(float(upright_reward), UprightReward)),
                    terminations=Terminations(SpaceTimeBound(bound, epsilon), StanceBound() if stance_bound else None,
                                              FlightBound() if flight_bound else None,
                                              off(float(pitch_bound), PitchBound)),

@@ -54,6 +54,7 @@ class SACConfig:
     swing_reward: float = 0.0             # w: r_P × (1 − w + w·kernel of the off set's feet on a swing path, behind → ahead of the hip, in stance); 0: paper
     leg_scale: float = 0.25               # σ / r0 of leg_reward's kernel exp(−‖e‖²/σ²) (wider: a signal for a far, tucked foot)
     sync_reward: float = 0.0              # w: r_P × (1 − w·share of the stance sets with some but not all feet down); 0: paper
+    upright_reward: float = 0.0           # w: r_P × (1 − w·min(1, (roll² + pitch²) / 0.8²)), the trunk's tilt; 0: paper
     leg_lateral: bool = False             # True: leg_reward's kernel also pays for the carrying set's mean foot y at the CoM's (the SLIP's planar foot point)
     epsilon_start: float | None = None    # bound curriculum: ε from this value down to the task's ε ...
     curriculum_steps: int = 0             # ... linearly over these env steps (0: no curriculum)
@@ -160,7 +161,8 @@ class SACConfig:
                   "leg_scale": self.leg_scale > 0, "threads": isinstance(self.threads, int) and self.threads >= 0,
                   "stance_reward": 0 <= self.stance_reward <= 1, "leg_reward": 0 <= self.leg_reward <= 1,
                   "flight_reward": 0 <= self.flight_reward <= 1, "swing_reward": 0 <= self.swing_reward <= 1,
-                  "sync_reward": 0 <= self.sync_reward <= 1, "pitch_bound": 0 <= self.pitch_bound < math.pi / 2,
+                  "sync_reward": 0 <= self.sync_reward <= 1, "upright_reward": 0 <= self.upright_reward <= 1,
+                  "pitch_bound": 0 <= self.pitch_bound < math.pi / 2,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
                   "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from),
                   "policy_delay": isinstance(self.policy_delay, int) and self.policy_delay >= 1,

@@ -141,6 +141,7 @@ LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
                       ("leg_clearance", "swing_reward")),
     "swing-reward": ("the swing reward", ("swing_reward",)),
     "flight-reward": ("the flight bound's soft form", ("flight_reward",)),
+    "upright-reward": ("the trunk's upright reward", ("upright_reward",)),
     "feasible-reference": ("the feasible SLIP reference", ("reference",)),
     "pd": ("PD targets as actions", ("action",)),
     "joint-velocity": ("joint velocities in the observation", ("observation",)),

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from symslip.envs.terms.state import StepState, check_weight
-from symslip.envs.terms.terminations import airborne
+from symslip.envs.terms.terminations import FALL_TILT, airborne, pitch, roll
 from symslip.robots.robot import Limits
 
 if TYPE_CHECKING:
@@ -90,3 +90,23 @@ class SyncReward:
 
         return lambda r, s: r * (1.0 - w * split(s.contacts))
 
+
+
+@dataclass(frozen=True)
+class UprightReward:
+    """``upright_reward=w``: r_P × (1 − w·min(1, (roll² + pitch²) / FALL_TILT²)): the trunk's tilt in
+    the fall criterion's units, 0 upright and 1 at the tilt that counts as a fall. A policy may regain
+    the reference's speed after a push by tilting the trunk, which the CoM bound does not see; this
+    term pays for keeping it level. A reflection flips the sign of the roll or the pitch, so the
+    factor is mirror-invariant."""
+
+    weight: float
+    name: ClassVar[str] = "upright_reward"
+    gait: ClassVar[bool] = False
+
+    def __post_init__(self):
+        check_weight(self.name, self.weight)
+
+    def bind(self, env: LocomotionEnv) -> RewardTerm:
+        w, scale = self.weight, 1.0 / FALL_TILT**2
+        return lambda r, s: r * (1.0 - w * min(1.0, (roll(s.q) ** 2 + pitch(s.q) ** 2) * scale))
