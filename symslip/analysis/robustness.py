@@ -224,7 +224,8 @@ def plot_survival(rows: list[dict], path: Path, title: str = "") -> Path:
 
     names = list(dict.fromkeys(r["perturbation"] for r in rows if r["perturbation"] != NOMINAL))
     policies = list(dict.fromkeys(r["policy"] for r in rows))
-    fig, axes = plt.subplots(1, max(1, len(names)), figsize=(3.6 * max(1, len(names)), 3.2), squeeze=False)
+    legend_w = 0.6 + 0.055 * max(len(str(p)) for p in [*policies, "mean"])  # inches for the legend at fontsize 7
+    fig, axes = plt.subplots(1, max(1, len(names)), figsize=(3.6 * max(1, len(names)) + legend_w, 3.2), squeeze=False)
     for ax, name in zip(axes[0], names):
         cls = PERTURBATIONS[name]
         curves = []
@@ -241,7 +242,7 @@ def plot_survival(rows: list[dict], path: Path, title: str = "") -> Path:
     fig.legend(*axes[0][0].get_legend_handles_labels(), fontsize=7, loc="center right")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1 - 1.9 / fig.get_figwidth(), 1))
+    fig.tight_layout(rect=(0, 0, 1 - legend_w / fig.get_figwidth(), 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
