@@ -91,7 +91,6 @@ class SyncReward:
         return lambda r, s: r * (1.0 - w * split(s.contacts))
 
 
-
 @dataclass(frozen=True)
 class UprightReward:
     """``upright_reward=w``: r_P × (1 − w·min(1, (roll² + pitch²) / FALL_TILT²)): the trunk's tilt in
