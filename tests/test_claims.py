@@ -55,6 +55,24 @@ def test_sample_complexity_compares_at_equal_env_steps():
     assert "within 400k env steps, equivariant 3/3 reached, median 160k (13.3 min) vs none 0/3, never" in out["evidence"]
 
 
+def test_budget_check_compares_the_horizon_with_the_slowest_equivariant_seed():
+    from symslip.analysis.report import budget_lines
+
+    eq = [dict(t, trained_steps=t["steps_to"]) for t in seeds([100_000, 150_000], symmetry="equivariant")]
+    short = [dict(t, trained_steps=250_000) for t in seeds([None, 200_000], bound="const")]
+    (b,) = C.budget_check(eq + short)
+    assert b["horizon"] == 250_000 and b["slowest_equivariant"] == 150_000 and not b["enough"]
+    assert "1.7× the slowest SLIP equivariant seed's 150k" in budget_lines([b])[0]
+    long = [dict(t, trained_steps=300_000) for t in short]
+    (b,) = C.budget_check(eq + long)
+    assert b["ratio"] == 2.0 and b["enough"] and budget_lines([b])[0].endswith("long enough.")
+    (b,) = C.budget_check(eq)  # every trial reached the target: no horizon to judge
+    assert b["horizon"] == np.inf and b["enough"] is None
+    (b,) = C.budget_check(long)
+    assert b["slowest_equivariant"] is None and "no SLIP equivariant seed reached" in budget_lines([b])[0]
+    assert [x["robot"] for x in C.budget_check(eq + [{**t, "robot": "solo"} for t in long])] == ["bolt", "solo"]
+
+
 def test_claims_are_checked_again_on_a_committed_report(tmp_path):
     import json
     import shutil

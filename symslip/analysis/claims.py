@@ -95,6 +95,27 @@ def horizon(*groups: list[dict]) -> float:
     return float(min(known)) if known else np.inf
 
 
+BUDGET_FACTOR = 2.0
+"""A cell's env-step budget is long enough when it is at least this factor of the env steps at which its slowest
+SLIP-bound equivariant seed first reached the target (the slowest variant that learns gets as many again)."""
+
+
+def budget_check(rows: list[dict]) -> list[dict]:
+    """Per cell (robot, speed): the env steps at which its variants compare (:func:`horizon` over all its
+    trials; inf when every trial reached the target), the slowest SLIP-bound equivariant seed's env steps to the
+    target (None when none reached it), their ratio, and ``enough``: the ratio at least :data:`BUDGET_FACTOR`
+    (None when either is unknown)."""
+    out = []
+    for cell, variants in sorted(_cells(rows).items()):
+        at = horizon(*variants.values())
+        reached = [t["steps_to"] for t in variants.get(("slip", "equivariant"), []) if t["steps_to"] is not None]
+        slowest = max(reached, default=None)
+        ratio = at / slowest if slowest and np.isfinite(at) else None
+        out.append({"robot": cell[0], "speed": cell[1], "horizon": at, "slowest_equivariant": slowest,
+                    "ratio": ratio, "enough": None if ratio is None else bool(ratio >= BUDGET_FACTOR)})
+    return out
+
+
 def _within(t: dict, at: float) -> bool:
     return t["steps_to"] is not None and t["steps_to"] <= at
 

@@ -17,7 +17,7 @@ import torch
 
 from symslip.analysis.curves import episode_rows, eval_rows
 from symslip.analysis.evaluate import episode_gait, load_actor, new_record, policy_file, record_step
-from symslip.analysis.claims import check_claims
+from symslip.analysis.claims import BUDGET_FACTOR, budget_check, check_claims
 from symslip.analysis.gait import (GAIT_MIN_STEPS, GAIT_WARMUP_STEPS, across_seeds, cost_of_transport, own_periodicity,
                                    periodicity, phase_binned)
 from symslip.sac.checkpoint import load_checkpoint
@@ -376,13 +376,36 @@ def cell_table(rows: list[dict], target: int = STOP_LENGTH) -> list[str]:
     return lines
 
 
-def claims_table(claims: list[dict]) -> list[str]:
-    """Markdown lines: one row per claim of the paper, its verdict and the figures behind it."""
+def budget_lines(budgets: list[dict]) -> list[str]:
+    """Markdown lines: per cell, the env steps its variants compare at against its slowest SLIP-bound equivariant
+    seed's env steps to the target (:func:`symslip.analysis.claims.budget_check`)."""
+    lines = []
+    for b in budgets:
+        cell = f"{b['robot']} {b['speed']:g} m/s"
+        at = "every trial reached the target" if not np.isfinite(b["horizon"]) else \
+            f"the variants compare within {_kilo(b['horizon'])} env steps"
+        if b["slowest_equivariant"] is None:
+            lines.append(f"- {cell}: {at}; no SLIP equivariant seed reached the target.")
+        elif b["ratio"] is None:
+            lines.append(f"- {cell}: {at}; the slowest SLIP equivariant seed reached it at "
+                         f"{_kilo(b['slowest_equivariant'])}.")
+        else:
+            lines.append(f"- {cell}: {at}, {b['ratio']:.1f}× the slowest SLIP equivariant seed's "
+                         f"{_kilo(b['slowest_equivariant'])} to the target: "
+                         + ("long enough." if b["enough"] else f"shorter than {BUDGET_FACTOR:g}×, so a variant "
+                            "slower than the equivariant one may not have had the env steps to show it learns."))
+    return lines
+
+
+def claims_table(claims: list[dict], budgets: list[dict] = ()) -> list[str]:
+    """Markdown lines: the cells' budgets (:func:`budget_lines`), then one row per claim of the paper, its
+    verdict and the figures behind it."""
     return [CLAIMS_HEADING, "",
             "Thresholds and definitions: `symslip.analysis.claims` (medians count an unreached seed as never; "
             "sample complexity at equal env steps: the fewest any compared seed trained without reaching the "
-            "target).", "",
-            "| claim | verdict | figures |", "|---|---|---|"] + \
+            f"target; a budget is long enough at {BUDGET_FACTOR:g}× the slowest SLIP equivariant seed's env steps "
+            "to the target).", ""] + (budget_lines(list(budgets)) + [""] if budgets else []) + \
+        ["| claim | verdict | figures |", "|---|---|---|"] + \
         [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims]
 
 
@@ -402,7 +425,7 @@ def remark_claims(exp_dir: Path) -> Path:
     head, found, _ = text.partition(CLAIMS_HEADING)
     if not found:
         raise ValueError(f"{page} has no section {CLAIMS_HEADING!r}")
-    page.write_text(head + "\n".join(claims_table(claims)) + "\n")
+    page.write_text(head + "\n".join(claims_table(claims, budget_check(rows))) + "\n")
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
     return page
 
@@ -468,7 +491,7 @@ def make_report(exp_dir: Path, steps: int = 1000, include: tuple[Path, ...] = ()
               "are dropped).", "",
               "Per-seed values: `gait_properties.json`.", ""]
     claims = check_claims(rows)
-    lines += cell_table(rows) + [""] + claims_table(claims)
+    lines += cell_table(rows) + [""] + claims_table(claims, budget_check(rows))
     (out / "trials.json").write_text(json.dumps(rows, indent=2, default=float))
     (out / "claims.json").write_text(json.dumps(claims, indent=2))
     page = out / "README.md"
