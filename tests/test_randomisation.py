@@ -237,6 +237,47 @@ def test_the_grace_excuses_the_contact_rules_only_with_grace_rules():
     assert set(ends) == {False}  # with grace_rules neither the bound nor the stance rule ends it in those 300 steps
 
 
+def test_the_pushes_curriculum_gives_training_episodes_their_pushes_from_its_env_step(tmp_path):
+    """Off, an episode is the nominal one step for step (its pushes drawn and dropped, so the next
+    episode's draws are the same); the trainer switches them on at ``randomise_push_from``."""
+    from symslip.sac import SACConfig, Trainer
+
+    flat = {"randomise_push": 2.0, "randomise_push_interval_s": 0.2}
+    seed = _seed_where(lambda: make_env("bolt", **flat), "randomise_push", "pushes", lambda p: min(p) < 10)
+
+    def episode(env, reset_seed=None):
+        env.reset(seed=reset_seed)
+        return [env.step(np.full(6, 0.1))[4]["com_state"] for _ in range(30)]
+
+    pushed, nominal, off = make_env("bolt", **flat), make_env("bolt"), make_env("bolt", **flat)
+    off.unwrapped.set_pushes(False)
+    assert all(np.array_equal(a, b) for a, b in zip(episode(off, seed), episode(nominal, seed)))
+    assert off.unwrapped.randomisers["randomise_push"].pushes == {}
+    first = episode(pushed, seed)
+    assert not all(np.array_equal(a, b) for a, b in zip(first, episode(nominal, seed)))
+    off.unwrapped.set_pushes(True)  # the next episode's draws: those of an env that pushed all along
+    assert all(np.array_equal(a, b) for a, b in zip(episode(off), episode(pushed)))
+    with pytest.raises(ValueError, match="set_pushes: the env's config has no randomise_push"):
+        nominal.unwrapped.set_pushes(True)
+    for env in (pushed, nominal, off):
+        env.close()
+
+    config = SACConfig(robot="bolt", randomise_push=0.3, randomise_push_from=400, n_envs=2, warmup_steps=10,
+                       batch_size=8, hidden=(8, 8), eval_interval=0, total_steps=1000)
+    trainer = Trainer(config, tmp_path / "run")
+    envs = [e.unwrapped for e in trainer.collector.envs.envs]
+    actives = []
+    for step in (0, 398, 400, 900):
+        trainer.step = step
+        trainer._next_actions()
+        actives.append([e.randomisers["randomise_push"].active for e in envs])
+    assert actives == [[False, False], [False, False], [True, True], [True, True]]
+    with pytest.raises(ValueError, match="randomise_push_from"):
+        SACConfig(randomise_push_from=1000)  # a curriculum for pushes that are off
+    with pytest.raises(ValueError, match="randomise_push_from"):
+        SACConfig(randomise_push=0.3, randomise_push_from=-1)
+
+
 @pytest.mark.parametrize("fields, field", [
     ({"randomise_payload": 1.5}, "randomise_payload"), ({"randomise_payload": -0.1}, "randomise_payload"),
     ({"randomise_friction": (1.2, 0.5)}, "randomise_friction"), ({"randomise_friction": (0.0, 1.0)}, "randomise_friction"),

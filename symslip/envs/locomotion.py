@@ -134,6 +134,16 @@ class LocomotionEnv(gym.Env):
         """Switch the config's flight bound off or on (its curriculum); takes effect at the next step."""
         self._switch("flight_bound", on)
 
+    def set_pushes(self, on: bool) -> None:
+        """Give the episodes drawn from the next reset on their training pushes or none (the pushes'
+        curriculum, ``randomise_push_from``); the env's RNG draws them either way, so every other draw of an
+        episode is the same."""
+        push = self.randomisers.get("randomise_push")
+        if push is None:
+            raise ValueError("set_pushes: the env's config has no randomise_push (a curriculum switches a "
+                             "randomisation the task has)")
+        push.active = bool(on)
+
     def _switch(self, rule: str, on: bool) -> None:
         if rule not in self.curriculum:
             raise ValueError(f"set_{rule}: the env's config has no {rule} (a curriculum switches a rule of the task)")

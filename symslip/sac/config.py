@@ -69,6 +69,7 @@ class SACConfig:
     randomise_push_grace_rules: bool = False  # True: the contact rules (stance, flight bound) unchecked in that grace too
     randomise_push_widen: float = 0.0     # k > 1: in that grace the bound checked at k× its widths, narrowing linearly to 1× (0: unchecked)
     randomise_push_rephase: bool = False  # True: a fall ends the episode in that grace, and the reference's clock is re-phased where it ends
+    randomise_push_from: int = 0          # the pushes' curriculum: training episodes have them from this env step on (0: from the start)
     # symmetry
     symmetry: str = "none"                # "none" | "loss" | "augment" | "equivariant" | '+'-combination
     sym_loss_weight: float = 1.0
@@ -165,6 +166,8 @@ class SACConfig:
                   "pitch_bound": 0 <= self.pitch_bound < math.pi / 2,
                   "stance_bound_from": self.stance_bound_from >= 0 and (self.stance_bound or not self.stance_bound_from),
                   "flight_bound_from": self.flight_bound_from >= 0 and (self.flight_bound or not self.flight_bound_from),
+                  "randomise_push_from": self.randomise_push_from >= 0 and (self.randomise_push > 0
+                                                                            or not self.randomise_push_from),
                   "policy_delay": isinstance(self.policy_delay, int) and self.policy_delay >= 1,
                   "adam_beta1": 0 <= self.adam_beta1 < 1}
         for name, ok in checks.items():

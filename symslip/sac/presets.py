@@ -157,7 +157,7 @@ LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
     "randomisation": ("the domain randomisation", ("randomise_payload", "randomise_friction", "randomise_strength",
                                                   "randomise_latency", "randomise_push", "randomise_push_grace_s",
                                                   "randomise_push_grace_rules", "randomise_push_widen",
-                                                  "randomise_push_rephase")),
+                                                  "randomise_push_rephase", "randomise_push_from")),
 }
 """The levers a preset sets, by slug: what each is and the fields that carry it. An ablation sets a lever's
 fields back to the paper's (SACConfig's defaults): :func:`ablations`."""

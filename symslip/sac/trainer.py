@@ -320,17 +320,18 @@ class Trainer:
             self.behaviour.load_state_dict(export(self.agent.actor).state_dict())
 
     def _next_actions(self) -> np.ndarray:
-        """The task schedule for the next collector step (the ε curriculum, the bound's rules switched on
-        from their env steps), set where it changes, then the step's actions: uniform in the warm-up, else
+        """The task schedule for the next collector step (the ε curriculum, the bound's rules and the
+        training pushes switched on from their env steps), set where it changes, then the step's actions: uniform in the warm-up, else
         the behaviour policy's."""
         cfg, collector = self.config, self.collector
         eps = curriculum_epsilon(cfg, self.step)
         if eps is not None and eps != self._task_now.get("epsilon"):  # constant once the curriculum has ended
             collector.set_task(epsilon=eps)
             self._task_now["epsilon"] = eps
-        for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from)):
+        for rule, start in (("stance_bound", cfg.stance_bound_from), ("flight_bound", cfg.flight_bound_from),
+                            ("pushes", cfg.randomise_push_from)):
             on = self.step >= start
-            if start and on != self._task_now.get(rule):  # the bound's curriculum: on from env step `start`
+            if start and on != self._task_now.get(rule):  # the rule's curriculum: on from env step `start`
                 collector.set_task(**{rule: on})
                 self._task_now[rule] = on
         if self.step < cfg.warmup_steps:

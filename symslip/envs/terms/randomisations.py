@@ -22,7 +22,9 @@ seeded RNG (after the start's draws), each term with its options; every one is o
   (base height and tilt, :func:`~symslip.envs.terms.terminations.fallen`), and when it ends the
   reference's clock is re-phased to the step of the bound nearest the CoM state within half a
   cycle (:meth:`LocomotionEnv.rephase`): a recovery is paid for surviving, and rejoins the
-  reference's orbit at the phase it has reached instead of the time-locked one.
+  reference's orbit at the phase it has reached instead of the time-locked one. The trainer's
+  ``randomise_push_from`` gives training episodes their pushes only from that env step on
+  (``LocomotionEnv.set_pushes``; the pushes are drawn either way, so the other draws stay).
 
 Mirror symmetry holds: payload, friction and strength are symmetric quantities, the latency the same
 for every joint, and a push's direction is mirrored with the start (``reset(options={"mirror": g})``
@@ -247,13 +249,15 @@ class RandomPush:
         grace, widen, rephase = int(round(self.grace_s / env.dt)), self.widen, self.rephase
 
         class Bound(Randomiser):
+            active = True  # False: the episodes drawn from now on have no push (LocalEnv.set_pushes)
+
             def reset(self, rng, R):
                 starts = np.arange(0, episode, every)
                 steps = starts + rng.integers(every, size=len(starts))
                 size = rng.uniform(0.0, v, len(starts))
                 angle = rng.uniform(0.0, 2.0 * np.pi, len(starts))
                 dv = np.stack([size * np.cos(angle), size * np.sin(angle), np.zeros(len(starts))], axis=1) @ R.T
-                self.pushes = {int(t): d for t, d in zip(steps, dv) if t < episode}
+                self.pushes = {int(t): d for t, d in zip(steps, dv) if t < episode} if self.active else {}
                 self.last = -grace - 1
 
             def before_step(self, t):
