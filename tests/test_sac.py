@@ -728,6 +728,14 @@ def test_presets_and_bad_values_are_named():
         assert (const.clock, const.stance_bound, const.reference) == ("none", False, "paper")
     assert (default.update, default.lr, solo.update, solo.lr) == ("simultaneous", 1e-3, "simultaneous", 1e-3)
     assert set(PRESETS) == {"paper", "default", "default-batch256", "default-no-gait-levers", "robust"}
+    # robust: the default's gait levers, for a trot the flight bound's soft form over them, the randomisation
+    robust_solo, robust_bolt = preset_config("robust", robot="solo"), preset_config("robust", robot="bolt")
+    assert dataclasses.replace(robust_bolt.nominal(), preset="default") == preset_config("default", robot="bolt")
+    assert dataclasses.replace(robust_solo.nominal(), preset="default", flight_reward=0.0) == solo
+    assert robust_solo.flight_reward == 0.5 and robust_solo.randomise_push == 0.3
+    assert preset_config("robust", robot="solo", bound="const").flight_reward == 0.0  # no SLIP stance, no levers
+    from symslip.sac.presets import resolve_preset
+    assert resolve_preset("robust", robot="solo")[1]["flight_reward"] == "randomised gait levers (trot)"
     # batches of 128 for Bolt with SLIP only (measured there); default-batch256: the default with Bolt's 256
     assert (default.batch_size, solo.batch_size, preset_config("default", robot="bolt", bound="const").batch_size) == \
         (128, 256, 256)

@@ -3,7 +3,8 @@
 1. the preset's fields (:data:`PRESETS`) over SACConfig's defaults (the paper's setup);
 2. the gait levers of the robot card's gait kind (:data:`GAIT_LEVERS`; the kind its
    ``alternating_stances`` declare, :attr:`symslip.robots.legs.Legs.gait_kind`), with the SLIP bound
-   only: without it there is no SLIP stance to keep the legs to;
+   only: without it there is no SLIP stance to keep the legs to; for a preset that randomises its
+   training envs, those of :data:`RANDOMISED_GAIT_LEVERS` over them;
 3. per-robot overrides (:data:`ROBOT_OVERRIDES`, by the name in the card file and the bound), kept only
    where a measurement showed they pay;
 4. the fields given.
@@ -17,10 +18,10 @@ alternating legs); ``default-batch256`` is ``default`` without the per-robot ove
 256, the configuration of the committed grids); ``default-no-gait-levers`` is ``default`` without the
 gait levers. ``robust`` is ``default`` with a moderate domain randomisation in its training envs (payload
 ±20 % of the robot's mass, ground friction 0.5–1.2, motor strength ±10 %, 0–1 control steps of latency,
-a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it); Solo's
-policies take 0.3 m/s backward and lateral pushes in 90 % and 100 % of episodes; on Bolt it costs env steps to
-running and makes the gait steadier under small and lateral pushes, not yet under a 0.3 m/s backward one
-(docs/levers.md). Any other
+a push of up to 0.3 m/s at a random moment of every 3 s, the bound unchecked for 0.5 s after it), and for a
+trot the flight bound's soft form; Solo's five policies all trot and take 0.3 m/s backward and lateral pushes
+in 81 % and 98 % of episodes; on Bolt it costs env steps to running and makes the gait steadier under small and
+lateral pushes, not yet under a 0.3 m/s backward one (docs/levers.md). Any other
 configuration is reproduced from a run's ``config.json`` (``symslip train --config FILE``)."""
 from __future__ import annotations
 
@@ -59,8 +60,9 @@ PRESET_HELP: dict[str, str] = {
 
 LAYERS: dict[str, tuple[str, ...]] = {"paper": (), "default": ("gait levers", "robot"),
                                       "default-batch256": ("gait levers",), "default-no-gait-levers": ("robot",),
-                                      "robust": ("gait levers", "robot")}
-"""The layers beyond its own fields that each preset takes: ``gait levers`` and ``robot`` (overrides)."""
+                                      "robust": ("gait levers", "randomised gait levers", "robot")}
+"""The layers beyond its own fields that each preset takes: ``gait levers``, ``randomised gait levers``
+(:data:`RANDOMISED_GAIT_LEVERS`) and ``robot`` (overrides)."""
 
 _TROT = {"clock": "legs", "stance_bound": True}
 GAIT_LEVERS: dict[str, dict] = {
@@ -76,6 +78,14 @@ GAIT_LEVERS: dict[str, dict] = {
             "leg_lateral": True},
 }
 """Fields by the card's gait kind (:attr:`symslip.robots.legs.Legs.gait_kind`), with the SLIP bound."""
+
+RANDOMISED_GAIT_LEVERS: dict[str, dict] = {
+    # Under the robust preset's randomisation a trot's diagonal pairs loosen (Solo 0.96: 2 of 5 seeds kept
+    # them only loosely at 350k env steps, 1 of 5 at 450k); the flight bound's soft form, as for Unitree Go1's
+    # loose seeds, gives every seed a trot (experiments/results/levers/flight_reward/).
+    "trot": {"flight_reward": 0.5},
+}
+"""Fields by the card's gait kind for the presets that randomise the training envs, over the gait levers."""
 
 ROBOT_OVERRIDES: dict[tuple[str, str], dict] = {
     # Bolt with SLIP: batches of 128 (1.23x the env steps/s end to end; Bolt's env steps to running about
@@ -113,6 +123,8 @@ def resolve_preset(name: str = DEFAULT_PRESET, **fields) -> tuple[SACConfig, dic
         card_name, kind = card
         if "gait levers" in LAYERS[name] and bound == "slip" and kind in GAIT_LEVERS:
             layers.append((f"gait levers ({kind})", GAIT_LEVERS[kind]))
+        if "randomised gait levers" in LAYERS[name] and bound == "slip" and kind in RANDOMISED_GAIT_LEVERS:
+            layers.append((f"randomised gait levers ({kind})", RANDOMISED_GAIT_LEVERS[kind]))
         if "robot" in LAYERS[name]:
             layers.append((f"robot {card_name}", ROBOT_OVERRIDES.get((card_name, bound), {})))
     layers.append(("given", fields))
