@@ -18,7 +18,7 @@ _EXPORTS = {
 register_envs()  # gymnasium ids ("symslip/Bolt-v0", ...) with string entry points: PyBullet loads on gym.make
 
 __all__ = ["ENV_IDS", "Robot", "Symmetry", "load_robot", "register_envs", "robot_symmetry"]
-__version__ = "0.16.0"
+__version__ = "0.17.0"
 
 
 __getattr__ = lazy_getattr(__name__, _EXPORTS)
