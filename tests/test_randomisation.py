@@ -327,5 +327,5 @@ def test_evaluations_run_the_nominal_task():
 
     nominal = preset_config("default", robot="solo")
     randomised = preset_config("robust", robot="solo", randomise_payload=0.5, randomise_friction=(0.3, 0.4))
-    assert randomised.nominal() == dataclasses.replace(nominal, preset="robust")
+    assert randomised.nominal() == dataclasses.replace(nominal, preset="robust", flight_reward=0.5)  # a trot's lever
     assert random_policy_lengths(randomised, episodes=3) == random_policy_lengths(nominal, episodes=3)
