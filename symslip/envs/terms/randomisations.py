@@ -249,7 +249,7 @@ class RandomPush:
         grace, widen, rephase = int(round(self.grace_s / env.dt)), self.widen, self.rephase
 
         class Bound(Randomiser):
-            active = True  # False: the episodes drawn from now on have no push (LocalEnv.set_pushes)
+            active = True  # False: the episodes drawn from now on have no push (LocomotionEnv.set_pushes)
 
             def reset(self, rng, R):
                 starts = np.arange(0, episode, every)
