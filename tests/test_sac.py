@@ -710,6 +710,7 @@ def test_pink_noise_is_temporally_correlated():
 
 def test_presets_and_bad_values_are_named():
     from symslip.sac import PRESETS, preset_config
+    from symslip.sac.presets import resolve_preset
 
     assert preset_config("paper") == SACConfig(preset="paper")  # the paper preset is SACConfig's defaults
     default = preset_config("default", seed=4)
@@ -734,7 +735,6 @@ def test_presets_and_bad_values_are_named():
     assert dataclasses.replace(robust_solo.nominal(), preset="default", flight_reward=0.0) == solo
     assert robust_solo.flight_reward == 0.5 and robust_solo.randomise_push == 0.3
     assert preset_config("robust", robot="solo", bound="const").flight_reward == 0.0  # no SLIP stance, no levers
-    from symslip.sac.presets import resolve_preset
     assert resolve_preset("robust", robot="solo")[1]["flight_reward"] == "randomised gait levers (trot)"
     # batches of 128 for Bolt with SLIP only (measured there); default-batch256: the default with Bolt's 256
     assert (default.batch_size, solo.batch_size, preset_config("default", robot="bolt", bound="const").batch_size) == \

@@ -121,10 +121,9 @@ def resolve_preset(name: str = DEFAULT_PRESET, **fields) -> tuple[SACConfig, dic
     card = _card(str(robot)) if LAYERS[name] else None
     if card is not None:
         card_name, kind = card
-        if "gait levers" in LAYERS[name] and bound == "slip" and kind in GAIT_LEVERS:
-            layers.append((f"gait levers ({kind})", GAIT_LEVERS[kind]))
-        if "randomised gait levers" in LAYERS[name] and bound == "slip" and kind in RANDOMISED_GAIT_LEVERS:
-            layers.append((f"randomised gait levers ({kind})", RANDOMISED_GAIT_LEVERS[kind]))
+        for layer, by_kind in (("gait levers", GAIT_LEVERS), ("randomised gait levers", RANDOMISED_GAIT_LEVERS)):
+            if layer in LAYERS[name] and bound == "slip" and kind in by_kind:
+                layers.append((f"{layer} ({kind})", by_kind[kind]))
         if "robot" in LAYERS[name]:
             layers.append((f"robot {card_name}", ROBOT_OVERRIDES.get((card_name, bound), {})))
     layers.append(("given", fields))

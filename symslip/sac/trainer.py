@@ -321,8 +321,8 @@ class Trainer:
 
     def _next_actions(self) -> np.ndarray:
         """The task schedule for the next collector step (the ε curriculum, the bound's rules and the
-        training pushes switched on from their env steps), set where it changes, then the step's actions: uniform in the warm-up, else
-        the behaviour policy's."""
+        training pushes switched on from their env steps), set where it changes, then the step's actions:
+        uniform in the warm-up, else the behaviour policy's."""
         cfg, collector = self.config, self.collector
         eps = curriculum_epsilon(cfg, self.step)
         if eps is not None and eps != self._task_now.get("epsilon"):  # constant once the curriculum has ended
